@@ -288,12 +288,13 @@ def to_q15(x):
     """
     if math.isnan(x):
         raise ValueError("to_q15: input is NaN")
-    y = math.floor(x * 32768.0 + 0.5)
+    # Compare in float before converting: floor(inf) has no integer value.
+    y = x * 32768.0 + 0.5
     if y >= INT16_MAX:
         return np.int64(INT16_MAX)
     if y <= INT16_MIN:
         return np.int64(INT16_MIN)
-    return np.int64(y)
+    return np.int64(math.floor(y))
 
 
 @njit(cache=True)
@@ -310,12 +311,13 @@ def to_q31(x):
     """
     if math.isnan(x):
         raise ValueError("to_q31: input is NaN")
-    y = math.floor(x * 2147483648.0 + 0.5)
+    # Compare in float before converting: floor(inf) has no integer value.
+    y = x * 2147483648.0 + 0.5
     if y >= INT32_MAX:
         return np.int64(INT32_MAX)
     if y <= INT32_MIN:
         return np.int64(INT32_MIN)
-    return np.int64(y)
+    return np.int64(math.floor(y))
 
 
 @njit(cache=True)
