@@ -548,6 +548,26 @@ SCHEMA = (
     ),
     _f(
         "firmware",
+        "dc_shift",
+        "int",
+        10,
+        "Time constant of the firmware's DC-offset estimator, 2^dc_shift samples.",
+        lo=1,
+        hi=20,
+    ),
+    _f(
+        "firmware",
+        "carrier_phase_deg",
+        "float",
+        0.0,
+        "Carrier phase the firmware assumes at its ADC samples (calibrates "
+        "resolver.phase_shift_deg for the demodulation reference).",
+        "deg",
+        lo=-180,
+        hi=180,
+    ),
+    _f(
+        "firmware",
         "tracking_fault_deg",
         "float",
         5.0,

@@ -1,0 +1,297 @@
+"""CORDIC vectoring: ``atan2`` as a binary angle, and the CORDIC magnitude.
+
+Algorithm (what the firmware does, step by step)
+------------------------------------------------
+Inputs ``y``, ``x`` are int32 values (any scale: Q15 or Q31 demodulated
+``sin`` / ``cos`` samples, raw ADC counts, ...).  Only their ratio matters for
+the angle.
+
+1. ``(0, 0)`` returns ``(0, 0)`` (angle 0, magnitude 0): a defined result for
+   the undefined direction, so a lost signal reads as angle 0 with zero
+   amplitude, which the amplitude monitor flags.
+2. Pre-rotation into the right half plane by a multiple of 90 deg (exact
+   integer moves, no rounding):
+
+   * ``x >= 0``:          no rotation, ``z = 0``;
+   * ``x < 0, y >= 0``:   rotate by -90 deg, ``(x, y) <- (y, -x)``, ``z = +2^30``;
+   * ``x < 0, y < 0``:    rotate by +90 deg, ``(x, y) <- (-y, x)``, ``z = -2^30``.
+
+   Afterwards ``x >= 0`` and the vector's angle is in [-90, +90] deg, inside
+   the CORDIC convergence range (sum of the table, 99.88 deg).  Negating
+   ``INT32_MIN`` gives ``+2^31``, which is fine because everything is int64.
+3. Normalisation (integer-exact): with ``m = max(x, |y|)`` (``1 <= m <= 2^31``),
+   both coordinates are shifted left by the largest ``s`` (0..31) with
+   ``m << s <= 2^31``, so ``m << s`` lies in (2^30, 2^31].  A left shift does
+   not change the direction, so this is exact, and Q15-range or tiny inputs get
+   the same angle accuracy as full-scale ones.  ``s`` is found by a 5-step
+   binary search (what ``__CLZ`` gives in C).
+4. ``iterations`` micro-rotations, ``i = 0 .. iterations-1``: if ``y >= 0``,
+   ``x += y >> i; y -= x_old >> i; z += ATAN_TABLE[i]``, else the opposite
+   signs.  ``>>`` is an arithmetic shift, i.e. floor (C's ``>>`` on a
+   two's-complement target); the ``i = 0`` step is exact.
+5. ``angle = wrap32(z)``; ``magnitude = round(x_n / 2^s)`` (round half up;
+   ``x_n`` itself when ``s = 0``).
+
+Magnitude
+---------
+The magnitude **includes the CORDIC gain** ``K_n = prod_{i<n} sqrt(1 + 2^-2i)``
+(``K_1 = 1.41421``, ``K_30 = 1.64676025812``) and is in the **units of the
+inputs**: ``magnitude ~= K_n * sqrt(x^2 + y^2) * cos(theta_n)``, with
+``theta_n`` the residual angle (``|theta_n| <= atan(2^-(n-1))``, so the cosine
+factor is 0.707 at ``n = 1`` and 1 - 2^-2n+1 beyond).  Range
+[0, 5_001_217_071] (the maximum is for ``x = y = INT32_MIN``, 30 iterations):
+up to 33 bits unsigned, returned as int64.  To remove the gain, multiply by
+``cordic_inv_gain_q31(n)`` (``round(2^31 / K_n)``) with a rounding Q31 product,
+``(magnitude * g + 2^30) >> 31`` in int64 (no overflow: < 2^64 / 2 since
+magnitude < 2^33 and g < 2^31); the compensated result is at most
+``sqrt(2) * 2^31`` for corner inputs and at most ``2^31`` for inputs on or
+inside the Q31 unit circle.
+
+Measured angle accuracy
+-----------------------
+Worst-case ``|angle - atan2(y, x) * 2^31 / pi|`` in binary-angle LSB
+(1 LSB = 360 / 2^32 deg = 0.000302 arcsec), over a dense sweep of 2^20
+angles at full scale (radius 2^31 - 1), the int32 corners, 2^20 uniformly
+random int32 pairs, and separately 2^20 angles at radius 2^14 (Q15-range
+amplitude).  Effective bits = 31 - log2(worst error): the word length of an
+ideally rounded binary angle with the same worst-case error.  ``small`` is
+the worst error at radius 2^14.
+
+=====  ==============  ============  =============  ========  ============
+ iter  worst [LSB]     worst [deg]   worst [arcsec] eff bits  small [LSB]
+=====  ==============  ============  =============  ========  ============
+TABLE_PLACEHOLDER
+=====  ==============  ============  =============  ========  ============
+
+The error halves with each iteration (one bit per iteration): after ``n``
+micro-rotations the residual angle is at most ``atan(2^-(n-1))``.  It stops
+improving at about 27-28 iterations, at a few LSB (about 29 effective bits),
+because two word-length terms then dominate: the table entries are rounded
+to whole LSB of the 32-bit angle (each of the ``n`` entries is off by up to
+0.5 LSB, and the last entries, 5, 3, 1 LSB, are relatively very coarse), and
+the floor in every ``>> i`` perturbs the (x, y) direction by up to
+``sqrt(2) / 2^30`` rad = 0.9 LSB per iteration.  See docs/cordic.md for the
+derived bound the tests assert.
+"""
+
+import math
+
+import numpy as np
+from numba import njit
+
+from firmware_model.qmath import wrap32
+
+# Maximum number of micro-rotations (= length of the angle table).
+MAX_ITERATIONS = 30
+
+# CORDIC angle table: ATAN_TABLE[i] = round(atan(2^-i) * 2^32 / (2*pi)), the
+# micro-rotation angles in binary-angle units (2^32 counts per turn), i = 0..29.
+# Starts 0x20000000 (45 deg), 0x12E4051E, 0x09FB385B, 0x051111D4 and ends
+# 5, 3, 1.  float64 is accurate enough here: the products are below 2^29 and
+# none is within 2^-20 of a rounding tie (checked against a big-int
+# computation in tests/ref_cordic.py).  Stored int32, read-only.
+ATAN_TABLE = np.array(
+    [math.floor(math.atan(2.0**-i) * 2.0**31 / math.pi + 0.5) for i in range(MAX_ITERATIONS)],
+    dtype=np.int32,
+)
+ATAN_TABLE.flags.writeable = False
+
+
+def _check_iterations(iterations):
+    """Return ``iterations`` as an int, or raise ValueError naming value and range."""
+    try:
+        n = int(iterations)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"iterations must be an integer in 1..{MAX_ITERATIONS}, got {iterations!r}"
+        ) from None
+    if n != iterations or not 1 <= n <= MAX_ITERATIONS:
+        raise ValueError(f"iterations must be an integer in 1..{MAX_ITERATIONS}, got {iterations!r}")
+    return n
+
+
+def _check_int32(name, v):
+    try:
+        iv = int(v)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be an integer in the int32 range, got {v!r}") from None
+    if iv != v or not -(2**31) <= iv <= 2**31 - 1:
+        raise ValueError(f"{name} must be an integer in [-2^31, 2^31 - 1], got {v!r}")
+    return iv
+
+
+@njit(cache=True)
+def _atan2_cordic_kernel(y, x, iterations, atan_table):
+    """CORDIC vectoring ``atan2(y, x)`` and magnitude (the jitted kernel).
+
+    See the module docstring for the algorithm.  ``atan_table`` is
+    ``ATAN_TABLE`` (at least ``iterations`` entries).  Returns
+    ``(angle, magnitude)``.
+
+    Scaling and overflow
+    --------------------
+    Inputs ``y``, ``x``: int32 range, any common scale (ValueError otherwise);
+    ``iterations`` 1..30 (ValueError otherwise).  Output ``angle``: binary
+    angle, 2^32 counts per turn, in [-2^31, 2^31 - 1] (i.e. [-pi, pi); an
+    angle of +pi is returned as -2^31); ``magnitude``: CORDIC gain ``K_n``
+    included, input units, in [0, 5_001_217_071] (33 bits unsigned).
+    Internals int64: normalised coordinates below 2.33 * 2^31 < 2^33, shifted
+    values below 2^62; the angle accumulator is summed in int64 and wrapped
+    once at the end, identical to uint32 modular arithmetic.  Micro-rotation
+    shifts floor (arithmetic ``>>``); the table is rounded to nearest; the
+    final de-normalisation of the magnitude rounds half up.  Nothing
+    saturates; the angle wraps.
+    """
+    y = np.int64(y)
+    x = np.int64(x)
+    n = np.int64(iterations)
+    if n < 1 or n > 30:
+        raise ValueError("atan2_cordic: iterations must be in 1..30, got", n)
+    if y < -(2**31) or y > 2**31 - 1 or x < -(2**31) or x > 2**31 - 1:
+        raise ValueError("atan2_cordic: y and x must be in the int32 range, got", y, x)
+    if x == 0 and y == 0:
+        return np.int64(0), np.int64(0)
+
+    # Pre-rotation by a multiple of 90 deg into the right half plane (exact).
+    if x >= 0:
+        z = np.int64(0)
+    elif y >= 0:
+        z = np.int64(2**30)  # rotate by -90 deg
+        t = x
+        x = y
+        y = -t
+    else:
+        z = np.int64(-(2**30))  # rotate by +90 deg
+        t = x
+        x = -y
+        y = t
+
+    # Normalise: largest s in 0..31 with m << s <= 2^31 (binary search, like CLZ).
+    m = x
+    if -y > m:
+        m = -y
+    elif y > m:
+        m = y
+    s = np.int64(0)
+    for step in (16, 8, 4, 2, 1):
+        if (m << (s + step)) <= 2**31:
+            s += step
+    x = x << s
+    y = y << s
+
+    # Micro-rotations towards y = 0; >> is floor.
+    for i in range(n):
+        a = np.int64(atan_table[i])
+        if y >= 0:
+            xn = x + (y >> i)
+            y = y - (x >> i)
+            z += a
+        else:
+            xn = x - (y >> i)
+            y = y + (x >> i)
+            z -= a
+        x = xn
+
+    if s > 0:
+        x = (x + (np.int64(1) << (s - 1))) >> s
+    return wrap32(z), x
+
+
+def atan2_cordic(y, x, iterations=MAX_ITERATIONS):
+    """Binary-angle ``atan2(y, x)`` and CORDIC magnitude by CORDIC vectoring.
+
+    Parameters
+    ----------
+    y, x : int
+        Vector components, int32 range, any common scale.
+    iterations : int
+        Number of micro-rotations, 1..30; the angle error roughly halves per
+        iteration down to a few LSB at 27-30 (table in the module docstring).
+
+    Returns
+    -------
+    angle : int
+        Binary angle, 2^32 counts per turn, in [-2^31, 2^31 - 1]; ``(0, 0)``
+        gives 0.
+    magnitude : int
+        ``~ K_n * sqrt(x^2 + y^2)`` in input units (gain included), in
+        [0, 5_001_217_071]; ``(0, 0)`` gives 0.
+
+    Raises
+    ------
+    ValueError
+        If ``iterations`` is not an integer in 1..30, or ``y`` / ``x`` is not
+        an integer in the int32 range.
+
+    Scaling and overflow
+    --------------------
+    As ``_atan2_cordic_kernel``: inputs int32 (any scale), angle 2^32 per
+    turn wrapped to int32, magnitude with gain ``K_n`` in input units (up to
+    33 bits unsigned, int64), int64 internals, floor shifts, rounded table,
+    magnitude de-normalisation rounds half up; wraps (angle), never saturates.
+    """
+    n = _check_iterations(iterations)
+    return _atan2_cordic_kernel(_check_int32("y", y), _check_int32("x", x), n, ATAN_TABLE)
+
+
+def cordic_gain(iterations):
+    """CORDIC gain after ``iterations`` micro-rotations.
+
+    Parameters
+    ----------
+    iterations : int
+        1..30 (ValueError otherwise).
+
+    Returns
+    -------
+    float
+        ``K_n = prod_{i=0}^{n-1} sqrt(1 + 2^-2i)`` [-], in [1.41421, 1.64676];
+        the factor by which ``atan2_cordic``'s magnitude exceeds
+        ``sqrt(x^2 + y^2)`` (before the residual-angle cosine).
+    """
+    n = _check_iterations(iterations)
+    k = 1.0
+    for i in range(n):
+        k *= math.sqrt(1.0 + 4.0**-i)
+    return k
+
+
+def _inv_gain_q31(n):
+    # round(2^31 / K_n), exactly: K_n^-2 = prod 4^i / (4^i + 1) is rational, so
+    # round(sqrt(q)) = (isqrt(floor(4q)) + 1) // 2 with q = 2^62 * num / den.
+    num = 1
+    den = 1
+    for i in range(n):
+        num *= 4**i
+        den *= 4**i + 1
+    return (math.isqrt((4 * 2**62 * num) // den) + 1) // 2
+
+
+# Inverse CORDIC gain in Q31 for n = 1..30: INV_GAIN_Q31[n - 1] = round(2^31 / K_n),
+# computed exactly with integers (0.70710678 .. 0.60725294).  Stored int32, read-only.
+INV_GAIN_Q31 = np.array([_inv_gain_q31(n) for n in range(1, MAX_ITERATIONS + 1)], dtype=np.int32)
+INV_GAIN_Q31.flags.writeable = False
+
+
+def cordic_inv_gain_q31(iterations):
+    """Inverse CORDIC gain ``1 / K_n`` in Q31, for magnitude compensation.
+
+    Parameters
+    ----------
+    iterations : int
+        1..30 (ValueError otherwise).
+
+    Returns
+    -------
+    int
+        ``round(2^31 / K_n)``, in [1304065748, 1518500250] (0.6073 .. 0.7071).
+
+    Scaling and overflow
+    --------------------
+    Output Q31 (int32 range, positive).  Exact rounding to nearest (computed
+    with big integers, not float).  Use as ``(magnitude * g + 2^30) >> 31``
+    in int64: the product is below 2^33 * 2^31 = 2^64 / 2... i.e. below 2^63,
+    so it cannot overflow; the result is rounded half up and not saturated.
+    """
+    n = _check_iterations(iterations)
+    return int(INV_GAIN_Q31[n - 1])

@@ -1,0 +1,378 @@
+"""The parameter compiler: SI settings to parameter registers, and back.
+
+``compile_params(cfg)`` turns a ``FirmwareConfig`` (engineering units) into
+the integer parameter record the ISR reads, the tables it needs, and a report
+of the gains the firmware really uses (after quantisation) in SI units.
+
+Pole placement for ``bandwidth_hz``
+-----------------------------------
+Equation (1), ``P_RD/P_RES = (K_P s + K_I) / (s^2 + K_P s + K_I)``, is placed
+with both poles at ``-omega_n`` (critical damping, ``K_P = 2 omega_n``,
+``K_I = omega_n^2``), and ``omega_n`` is chosen so that the -3 dB frequency of
+equation (1) equals ``bandwidth_hz``: for zeta = 1,
+``omega_3dB = omega_n * sqrt(3 + sqrt(10)) = 2.4823 omega_n``.
+In observer mode the third gain is ``K_IIRD = kii_fraction * omega_n * K_IRD``
+(a slow integral term that removes the feed-forward offset, claim C6); the
+characteristic polynomial ``s^3 + K_P s^2 + K_I s + K_II`` stays stable for
+``kii_fraction < 2`` (Routh: ``K_P K_I > K_II``).  Explicit ``kp``, ``ki``,
+``kii`` override the placement.
+
+Register scale factors (T = 1/isr_hz, pp = pole pairs, I_FS = current scale)
+---------------------------------------------------------------------------
+* ``kp``:  angle LSB -> vel Q16:   ``K_P * T * 2^16``
+* ``ki``:  angle LSB -> acc Q16:   ``K_I * T^2 * 2^16``
+* ``kii``: angle LSB -> acc Q16 (per ISR):  ``K_II * T^3 * 2^16``
+* ``kff``: cur Q15 -> acc Q16:  ``(K_T/J)_est * ff * pp * T^2 * 2^32/(2 pi) * 2^16 * I_FS/2^15``
+* ``kvp``: v_err (angle LSB/ISR) -> cur Q15: ``KVP * 2 pi f_isr / (2^32 pp) * 2^15 / I_FS``
+* ``kvi``: v_err -> i_int (Q31 current): ``kvp * KVI * T * 2^16``
+* ``kdec``: (a_dist >> 8) -> cur Q15: ``2^-8 * 2 pi/2^32 * f_isr^2 / pp / (K_T/J)_est * 2^15/I_FS``
+* ``kx``: cross product (Q31 amplitude) -> angle LSB: ``1 / (pi * amp_nominal)``
+"""
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from firmware_model import registers as R
+from firmware_model.cmsis import ATAN2_COEFS_Q15, ATAN2_COEFS_Q31
+from firmware_model.cordic import ATAN_TABLE
+from firmware_model.gains import GainError, quantize_gain
+from firmware_model.trig import SIN_TABLE
+
+TWO_PI = 2.0 * math.pi
+# omega_3dB / omega_n of equation (1) at zeta = 1.
+BW_PER_OMEGA_N = math.sqrt(3.0 + math.sqrt(10.0))
+
+RDC_MODES = {"traditional": R.RDC_TRADITIONAL, "observer": R.RDC_OBSERVER}
+ANGLE_MODES = {
+    "cordic": R.ANGLE_CORDIC,
+    "cmsis_q31": R.ANGLE_CMSIS_Q31,
+    "cmsis_q15": R.ANGLE_CMSIS_Q15,
+}
+ERROR_MODES = {"atan2": R.ERROR_ATAN2, "cross": R.ERROR_CROSS}
+
+
+@dataclass
+class FirmwareConfig:
+    """Firmware settings in engineering units.
+
+    Parameters
+    ----------
+    isr_hz : float > 0
+        ISR rate [Hz].
+    rdc : {"traditional", "observer"}
+    angle : {"cordic", "cmsis_q31", "cmsis_q15"}
+    cordic_iterations : int in 1..30
+    error : {"atan2", "cross"}
+    bandwidth_hz : float > 0
+        -3 dB bandwidth of equation (1) [Hz], used when kp/ki are None.
+    kp, ki, kii : float or None
+        Explicit K_PRD [1/s], K_IRD [1/s^2], K_IIRD [1/s^3].
+    kii_fraction : float >= 0
+        K_IIRD = kii_fraction * omega_n * K_IRD when derived (observer only).
+    feedforward : float >= 0
+        Scale on (K_T/J)_est in the observer's feed-forward.
+    kt_over_j_est : float > 0
+        (K_T/J)_est [rad/s^2 per A], mechanical.
+    kt_nm_per_a : float > 0
+        K_T [Nm/A], only to report the observed disturbance in Nm.
+    decoupling : bool
+    velocity_kvp : float > 0
+        [A s/rad] (mechanical rad).
+    velocity_kvi : float >= 0
+        [1/s]; the PI is ``KVP (e + KVI * integral e)``.
+    current_limit_a : float > 0
+        Current command limit [A], at most ``current_scale_a``.
+    current_scale_a : float > 0
+        I_FS: the current that Q15 full scale stands for [A].
+    pole_pairs : int in 1..32
+    adc_bits : int in 8..16
+    samples_per_isr : int in {1, 2, 4, 8, 16}
+    excitation_hz : float > 0
+        Carrier frequency [Hz]; isr_hz / excitation_hz must be an integer 1..64.
+    sample_time_us : float
+        Instant of the first ADC sample within the ISR period [us].
+    carrier_phase_deg : float
+        The carrier phase the firmware assumes at its samples (calibration of
+        the resolver's phase shift) [deg].
+    amp_nominal : float > 0
+        Expected demodulated amplitude, fraction of ADC full scale (scales the
+        cross-product detector).
+    dc_offset_removal : bool
+    dc_shift : int in 1..20
+        DC estimator time constant, 2^dc_shift samples.
+    tracking_fault_deg : float > 0
+        Electrical degrees.
+    amp_low_fraction, amp_high_fraction : float
+        Amplitude fault thresholds, fractions of ADC full scale.
+    """
+
+    isr_hz: float = 16000.0
+    rdc: str = "observer"
+    angle: str = "cordic"
+    cordic_iterations: int = 20
+    error: str = "atan2"
+    bandwidth_hz: float = 600.0
+    kp: float | None = None
+    ki: float | None = None
+    kii: float | None = None
+    kii_fraction: float = 0.125
+    feedforward: float = 1.0
+    kt_over_j_est: float = 2500.0
+    kt_nm_per_a: float = 0.5
+    decoupling: bool = False
+    velocity_kvp: float = 0.25
+    velocity_kvi: float = 100.0
+    current_limit_a: float = 10.0
+    current_scale_a: float = 20.0
+    pole_pairs: int = 1
+    adc_bits: int = 12
+    samples_per_isr: int = 1
+    excitation_hz: float = 8000.0
+    sample_time_us: float = 31.25
+    carrier_phase_deg: float = 0.0
+    amp_nominal: float = 0.7
+    dc_offset_removal: bool = False
+    dc_shift: int = 10
+    tracking_fault_deg: float = 5.0
+    amp_low_fraction: float = 0.2
+    amp_high_fraction: float = 0.98
+
+
+@dataclass
+class Compiled:
+    """The result of ``compile_params``.
+
+    ``params`` is the PARAM_DTYPE record; ``tables`` the tuple the ISR takes
+    (demodulation reference, CORDIC angles, sine table, CMSIS Q31 and Q15
+    polynomial coefficients); ``gains`` the quantised gains in SI;
+    ``ideal`` the unquantised integer-unit gains (for the float twin);
+    ``scales`` register-to-SI factors.
+    """
+
+    params: np.void
+    tables: tuple
+    gains: dict
+    ideal: dict
+    scales: dict
+    config: FirmwareConfig
+
+
+def _need(cond, field, value, allowed):
+    if not cond:
+        raise GainError(field, value, allowed)
+
+
+def derived_gains(cfg):
+    """K_PRD, K_IRD, K_IIRD [1/s, 1/s^2, 1/s^3] from the config (SI, unquantised)."""
+    wn = TWO_PI * cfg.bandwidth_hz / BW_PER_OMEGA_N
+    kp = cfg.kp if cfg.kp is not None else 2.0 * wn
+    ki = cfg.ki if cfg.ki is not None else wn * wn
+    if cfg.rdc == "observer":
+        kii = cfg.kii if cfg.kii is not None else cfg.kii_fraction * wn * ki
+    else:
+        kii = 0.0
+    return kp, ki, kii
+
+
+def demod_reference(cfg):
+    """Q15 reference table (M phases x N samples) of the carrier at the sample instants.
+
+    Entry ``[m, j]`` is ``sin(2 pi f_ex (m T + t_j) + phi)`` in Q15 (rounded,
+    saturated at 32767), ``t_j = sample_time + j T / N``.  In rectify mode
+    only its sign is used.
+    """
+    T = 1.0 / cfg.isr_hz
+    m_ph = int(round(cfg.isr_hz / cfg.excitation_hz))
+    n = cfg.samples_per_isr
+    ref = np.zeros((m_ph, n), np.int16)
+    phi = math.radians(cfg.carrier_phase_deg)
+    for m in range(m_ph):
+        for j in range(n):
+            t = m * T + cfg.sample_time_us * 1e-6 + j * T / n
+            v = math.sin(TWO_PI * cfg.excitation_hz * t + phi)
+            ref[m, j] = max(-32768, min(32767, round(v * 32768.0)))
+    return ref
+
+
+def compile_params(cfg):
+    """Compile ``cfg`` to registers.  Raises GainError naming the setting on failure."""
+    p = R.new_params()
+    T = 1.0 / cfg.isr_hz
+    pp = cfg.pole_pairs
+    ifs = cfg.current_scale_a
+
+    _need(cfg.rdc in RDC_MODES, "firmware.rdc", cfg.rdc, f"one of {sorted(RDC_MODES)}")
+    _need(cfg.angle in ANGLE_MODES, "firmware.angle", cfg.angle, f"one of {sorted(ANGLE_MODES)}")
+    _need(cfg.error in ERROR_MODES, "firmware.error", cfg.error, f"one of {sorted(ERROR_MODES)}")
+    _need(
+        1 <= cfg.cordic_iterations <= 30,
+        "firmware.cordic_iterations",
+        cfg.cordic_iterations,
+        "1..30",
+    )
+    _need(1 <= pp <= 32, "firmware.pole_pairs", pp, "1..32")
+    _need(8 <= cfg.adc_bits <= 16, "adc.bits", cfg.adc_bits, "8..16")
+    n = cfg.samples_per_isr
+    _need(n in (1, 2, 4, 8, 16), "adc.samples_per_isr", n, "one of 1, 2, 4, 8, 16")
+    ratio = cfg.isr_hz / cfg.excitation_hz
+    m_ph = int(round(ratio))
+    _need(
+        abs(ratio - m_ph) < 1e-9 and 1 <= m_ph <= R.MAX_PHASES,
+        "resolver.excitation_hz",
+        cfg.excitation_hz,
+        f"isr_hz / excitation_hz must be an integer 1..{R.MAX_PHASES}",
+    )
+    _need(
+        n == 1 or m_ph <= 2,
+        "adc.samples_per_isr",
+        n,
+        "1 unless an ISR spans at least half a carrier period (isr_hz/excitation_hz <= 2)",
+    )
+    _need(
+        0 < cfg.current_limit_a <= ifs,
+        "firmware.current_limit_a",
+        cfg.current_limit_a,
+        f"0 < limit <= the current scale {ifs} A (plant.current_limit_a)",
+    )
+    _need(cfg.kt_over_j_est > 0, "firmware.kt_over_j_est", cfg.kt_over_j_est, "> 0")
+
+    p["rdc_mode"] = RDC_MODES[cfg.rdc]
+    p["angle_mode"] = ANGLE_MODES[cfg.angle]
+    p["cordic_iter"] = cfg.cordic_iterations
+    p["error_mode"] = ERROR_MODES[cfg.error]
+    p["demod_mode"] = R.DEMOD_RECTIFY if n == 1 else R.DEMOD_CORRELATE
+    p["n_samples"] = n
+    p["log2_n"] = int(round(math.log2(n)))
+    p["n_phases"] = m_ph
+    p["adc_bits"] = cfg.adc_bits
+    p["dc_removal"] = int(bool(cfg.dc_offset_removal))
+    _need(1 <= cfg.dc_shift <= 20, "firmware.dc_shift", cfg.dc_shift, "1..20")
+    p["dc_shift"] = cfg.dc_shift
+    p["pole_pairs"] = pp
+    p["decoupling"] = int(bool(cfg.decoupling))
+
+    kp, ki, kii = derived_gains(cfg)
+    angle_per_rad = 2.0**32 / TWO_PI
+    # (register, setting name, SI value, integer-units per SI unit, unit)
+    specs = [
+        ("kp", "firmware.kp", kp, T * 2.0**16, "[1/s]"),
+        ("ki", "firmware.ki", ki, T**2 * 2.0**16, "[1/s^2]"),
+        ("kii", "firmware.kii", kii if cfg.rdc == "observer" else 0.0, T**3 * 2.0**16, "[1/s^3]"),
+        (
+            "kff",
+            "firmware.kt_over_j_est",
+            cfg.kt_over_j_est * cfg.feedforward if cfg.rdc == "observer" else 0.0,
+            pp * T**2 * angle_per_rad * 2.0**16 * ifs / 2.0**15,
+            "[rad/s^2/A]",
+        ),
+        (
+            "kvp",
+            "firmware.velocity_kvp",
+            cfg.velocity_kvp,
+            TWO_PI * cfg.isr_hz / (2.0**32 * pp) * 2.0**15 / ifs,
+            "[A s/rad]",
+        ),
+        ("kx", "firmware.amp_nominal", cfg.amp_nominal, None, "[fraction of ADC FS]"),
+    ]
+    ideal, gains = {}, {}
+    for reg, field, value, per_unit, unit in specs:
+        if reg == "kx":
+            g, per = 1.0 / (math.pi * value), None
+        else:
+            g, per = value * per_unit, per_unit
+        if reg == "kx":
+            m, s, gq = quantize_gain(g, field, value, g / value, unit)
+            si = 1.0 / (math.pi * gq)
+        else:
+            m, s, gq = quantize_gain(g, field, value, per, unit)
+            si = gq / per
+        p[reg + "_m"], p[reg + "_s"] = m, s
+        ideal[reg] = g
+        gains[reg] = si
+    # KVI acts on the integrator in Q31 current: kvp * KVI * T * 2^16.
+    g = ideal["kvp"] * cfg.velocity_kvi * T * 2.0**16
+    per = ideal["kvp"] * T * 2.0**16
+    m, s, gq = quantize_gain(g, "firmware.velocity_kvi", cfg.velocity_kvi, per, "[1/s]")
+    p["kvi_m"], p["kvi_s"] = m, s
+    ideal["kvi"] = g
+    gains["kvi"] = gq / per
+    # Decoupling: (a_dist >> 8) in Q8 acc -> Q15 current.
+    per = 2.0**-8 / angle_per_rad * cfg.isr_hz**2 / pp * 2.0**15 / ifs
+    g = per / cfg.kt_over_j_est if cfg.decoupling else 0.0
+    m, s, gq = quantize_gain(
+        g, "firmware.kt_over_j_est", cfg.kt_over_j_est, per, "(as 1/value) [rad/s^2/A]"
+    )
+    p["kdec_m"], p["kdec_s"] = m, s
+    ideal["kdec"] = g
+
+    i_lim = round(cfg.current_limit_a / ifs * 2**15)
+    _need(
+        1 <= i_lim <= 32767,
+        "firmware.current_limit_a",
+        cfg.current_limit_a,
+        f"{ifs / 2**15:.3g}..{ifs:.3g} A",
+    )
+    p["i_lim"] = min(i_lim, 32767)
+    lo2 = cfg.amp_low_fraction**2
+    hi2 = cfg.amp_high_fraction**2
+    p["amp2_low"] = min(2**31 - 1, round(lo2 * 2**31))
+    p["amp2_high"] = min(2**31 - 1, round(hi2 * 2**31))
+    trk = round(cfg.tracking_fault_deg / 360.0 * 2**32)
+    _need(
+        1 <= trk <= 2**31 - 1,
+        "firmware.tracking_fault_deg",
+        cfg.tracking_fault_deg,
+        "0 < deg < 180",
+    )
+    p["track_lim"] = trk
+
+    gains_si = {
+        "kp": gains["kp"],
+        "ki": gains["ki"],
+        "kii": gains["kii"],
+        "kt_over_j": gains["kff"] / cfg.feedforward if cfg.feedforward else 0.0,
+        "kt_over_j_ff": gains["kff"],
+        "velocity_kvp": gains["kvp"],
+        "velocity_kvi": gains["kvi"],
+        "current_limit_a": p["i_lim"] * ifs / 2**15,
+        "amp_nominal": gains["kx"],
+    }
+    if cfg.rdc != "observer":
+        gains_si["kt_over_j"] = 0.0
+    tables = (demod_reference(cfg), ATAN_TABLE, SIN_TABLE, ATAN2_COEFS_Q31, ATAN2_COEFS_Q15)
+    return Compiled(p, tables, gains_si, ideal, register_scales(cfg), cfg)
+
+
+def register_scales(cfg):
+    """Factors from register LSB to SI (mechanical where it says so).
+
+    ``angle_rad_elec`` per angle LSB; ``vel_rad_s`` per vel Q16 LSB
+    (mechanical); ``acc_rad_s2`` per acc Q16 LSB (mechanical); ``cur_a`` per
+    Q15 current LSB; ``td_nm`` per acc Q16 LSB of ``a_dist`` (J_est times the
+    mechanical acceleration).
+    """
+    angle = TWO_PI / 2.0**32
+    pp = cfg.pole_pairs
+    vel = angle * cfg.isr_hz * 2.0**-16 / pp
+    acc = angle * cfg.isr_hz**2 * 2.0**-16 / pp
+    j_est = cfg.kt_nm_per_a / cfg.kt_over_j_est
+    return {
+        "angle_rad_elec": angle,
+        "angle_rad_mech": angle / pp,
+        "vel_rad_s": vel,
+        "acc_rad_s2": acc,
+        "cur_a": cfg.current_scale_a / 2.0**15,
+        "td_nm": acc * j_est,
+    }
+
+
+def velocity_to_reg(omega_rad_s, cfg):
+    """Mechanical speed [rad/s] to the vel Q16 register value (int, rounded, clamped)."""
+    v = round(omega_rad_s / register_scales(cfg)["vel_rad_s"])
+    return max(-R.VEL_LIMIT, min(R.VEL_LIMIT, v))
+
+
+def config_dict(cfg):
+    return asdict(cfg)

@@ -1,0 +1,68 @@
+"""The firmware-only runner: N ISRs over input arrays, every register after every ISR.
+
+Used by golden vectors, the C-twin comparison and the throughput benchmarks.
+The loop is one jitted function; nothing runs in Python per ISR.
+"""
+
+import numpy as np
+from numba import njit
+
+from firmware_model.isr import isr
+from firmware_model.registers import STATE_DTYPE, new_state
+
+
+@njit(cache=True)
+def _run_kernel(s, p, adc_sin, adc_cos, i_fb, v_cmd, tables, out):
+    n = adc_sin.shape[0]
+    for k in range(n):
+        isr(s, p, adc_sin[k], adc_cos[k], i_fb[k], v_cmd[k], tables)
+        out[k] = s
+
+
+@njit(cache=True)
+def _run_kernel_last(s, p, adc_sin, adc_cos, i_fb, v_cmd, tables):
+    n = adc_sin.shape[0]
+    for k in range(n):
+        isr(s, p, adc_sin[k], adc_cos[k], i_fb[k], v_cmd[k], tables)
+
+
+def run_firmware(compiled, adc_sin, adc_cos, i_fb, v_cmd, state=None, record=True):
+    """Run ``len(adc_sin)`` ISRs.
+
+    Parameters
+    ----------
+    compiled : firmware_model.params.Compiled
+    adc_sin, adc_cos : array of int, shape (n_isr, N)
+        Unsigned ADC codes, N samples per ISR (``adc.samples_per_isr``).
+    i_fb : array of int, shape (n_isr,)
+        Torque-current feedback, Q15 of the current scale.
+    v_cmd : array of int, shape (n_isr,)
+        Velocity command, vel Q16 (see ``params.velocity_to_reg``).
+    state : STATE_DTYPE record, optional
+        Initial state (modified in place); reset state if omitted.
+    record : bool
+        Return every register after every ISR (else only the final state).
+
+    Returns
+    -------
+    (trace, state) : structured array of STATE_DTYPE (n_isr,) or None, record
+    """
+    n_s = int(compiled.params["n_samples"])
+    adc_sin = np.ascontiguousarray(adc_sin, dtype=np.int32).reshape(-1, n_s)
+    adc_cos = np.ascontiguousarray(adc_cos, dtype=np.int32).reshape(-1, n_s)
+    n = adc_sin.shape[0]
+    i_fb = np.ascontiguousarray(i_fb, dtype=np.int32)
+    v_cmd = np.ascontiguousarray(v_cmd, dtype=np.int64)
+    if adc_cos.shape[0] != n or i_fb.shape[0] != n or v_cmd.shape[0] != n:
+        raise ValueError(
+            f"run_firmware: input lengths differ: adc_sin {n}, adc_cos {adc_cos.shape[0]}, "
+            f"i_fb {i_fb.shape[0]}, v_cmd {v_cmd.shape[0]}; all must be n_isr"
+        )
+    if state is None:
+        state = new_state()
+    if record:
+        out = np.zeros(n, STATE_DTYPE)
+        _run_kernel(state, compiled.params, adc_sin, adc_cos, i_fb, v_cmd, compiled.tables, out)
+        return out, state
+    _run_kernel_last(state, compiled.params, adc_sin, adc_cos, i_fb, v_cmd, compiled.tables)
+    return None, state
