@@ -39,11 +39,13 @@ The magnitude **includes the CORDIC gain** ``K_n = prod_{i<n} sqrt(1 + 2^-2i)``
 inputs**: ``magnitude ~= K_n * sqrt(x^2 + y^2) * cos(theta_n)``, with
 ``theta_n`` the residual angle (``|theta_n| <= atan(2^-(n-1))``, so the cosine
 factor is 0.707 at ``n = 1`` and 1 - 2^-2n+1 beyond).  Range
-[0, 5_001_217_071] (the maximum is for ``x = y = INT32_MIN``, 30 iterations):
-up to 33 bits unsigned, returned as int64.  To remove the gain, multiply by
+[0, 5_001_211_795]: ``K_30 * sqrt(2) * 2^31 = 5_001_211_727.2`` for the int32 corners
+plus at most 2.33 per floored iteration (the largest seen is 5_001_211_737, for
+``(y, x) = (INT32_MIN, INT32_MAX)``, 30 iterations): 33 bits unsigned, returned as
+int64.  To remove the gain, multiply by
 ``cordic_inv_gain_q31(n)`` (``round(2^31 / K_n)``) with a rounding Q31 product,
-``(magnitude * g + 2^30) >> 31`` in int64 (no overflow: < 2^64 / 2 since
-magnitude < 2^33 and g < 2^31); the compensated result is at most
+``(magnitude * g + 2^30) >> 31`` in int64 (no overflow: the product is about
+``|v| * 2^31 <= sqrt(2) * 2^62 < 2^63``); the compensated result is at most
 ``sqrt(2) * 2^31`` for corner inputs and at most ``2^31`` for inputs on or
 inside the Q31 unit circle.
 
@@ -134,7 +136,7 @@ def _atan2_cordic_kernel(y, x, iterations, atan_table):
     ``iterations`` 1..30 (ValueError otherwise).  Output ``angle``: binary
     angle, 2^32 counts per turn, in [-2^31, 2^31 - 1] (i.e. [-pi, pi); an
     angle of +pi is returned as -2^31); ``magnitude``: CORDIC gain ``K_n``
-    included, input units, in [0, 5_001_217_071] (33 bits unsigned).
+    included, input units, in [0, 5_001_211_795] (33 bits unsigned).
     Internals int64: normalised coordinates below 2.33 * 2^31 < 2^33, shifted
     values below 2^62; the angle accumulator is summed in int64 and wrapped
     once at the end, identical to uint32 modular arithmetic.  Micro-rotation
@@ -215,7 +217,7 @@ def atan2_cordic(y, x, iterations=MAX_ITERATIONS):
         gives 0.
     magnitude : int
         ``~ K_n * sqrt(x^2 + y^2)`` in input units (gain included), in
-        [0, 5_001_217_071]; ``(0, 0)`` gives 0.
+        [0, 5_001_211_795]; ``(0, 0)`` gives 0.
 
     Raises
     ------
@@ -290,8 +292,8 @@ def cordic_inv_gain_q31(iterations):
     --------------------
     Output Q31 (int32 range, positive).  Exact rounding to nearest (computed
     with big integers, not float).  Use as ``(magnitude * g + 2^30) >> 31``
-    in int64: the product is below 2^33 * 2^31 = 2^64 / 2... i.e. below 2^63,
-    so it cannot overflow; the result is rounded half up and not saturated.
+    in int64: the product is about ``|v| * 2^31 <= sqrt(2) * 2^62 < 2^63``, so
+    it cannot overflow; the result is rounded half up and not saturated.
     """
     n = _check_iterations(iterations)
     return int(INV_GAIN_Q31[n - 1])

@@ -139,8 +139,9 @@ PARAM_FIELDS = [
     ("track_lim", np.int32, "angle", "elec", "1..2^31-1", "|err| above this: FAULT_TRACKING"),
 ]
 
-STATE_DTYPE = np.dtype([(f[0], f[1]) for f in STATE_FIELDS])
-PARAM_DTYPE = np.dtype([(f[0], f[1]) for f in PARAM_FIELDS])
+# align=True: the same layout (padding included) as the C structs of firmware_model/c.
+STATE_DTYPE = np.dtype([(f[0], f[1]) for f in STATE_FIELDS], align=True)
+PARAM_DTYPE = np.dtype([(f[0], f[1]) for f in PARAM_FIELDS], align=True)
 STATE_NAMES = tuple(f[0] for f in STATE_FIELDS)
 
 
