@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/rdc-emu run
+	$(BIN)/rdc-emu run --out out
 
 test: $(STAMP)
 	$(BIN)/ruff check rdc firmware_model tests benches

@@ -44,9 +44,14 @@ Converters
 ----------
 ``rad_q2_29_to_angle`` / ``rad_q2_13_to_angle`` turn the atan2 output into a binary angle
 (2^32 counts per turn, int32 storage, so ``+pi`` rad is ``2^31`` wrapped to ``-2^31``):
-a multiply by ``2^32 / (2*pi)`` held as an integer constant, round half up, wrap.  Both
-are within ``0.5 + 2^-17`` LSB (angle LSB = 2*pi/2^32 rad) of the exact conversion, i.e.
-correctly rounded except possibly within 2^-17 LSB of a tie.
+a multiply by ``2^32 / (2*pi)`` held as an integer constant, round half up, wrap.  Error
+vs the exact conversion (angle LSB = 2*pi/2^32 rad): ``<= 0.5 + 2^-28`` LSB for Q2.29 and
+``<= 0.5 + 2^-17`` LSB for Q2.13, i.e. correctly rounded except possibly next to a tie
+(measured: Q2.13 exhaustively max 0.49999 LSB; Q2.29 on 300k samples max 0.499999 LSB).
+
+Accuracy of the CMSIS polynomials themselves (measured vs float64 ``atan2``, 200k random
+pairs): ``arm_atan2_q31`` within 3.9 Q2.29 LSB (5.4 angle LSB after conversion);
+``arm_atan2_q15`` within 2.9 Q2.13 LSB.
 """
 
 import numpy as np

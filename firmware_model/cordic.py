@@ -38,16 +38,18 @@ The magnitude **includes the CORDIC gain** ``K_n = prod_{i<n} sqrt(1 + 2^-2i)``
 (``K_1 = 1.41421``, ``K_30 = 1.64676025812``) and is in the **units of the
 inputs**: ``magnitude ~= K_n * sqrt(x^2 + y^2) * cos(theta_n)``, with
 ``theta_n`` the residual angle (``|theta_n| <= atan(2^-(n-1))``, so the cosine
-factor is 0.707 at ``n = 1`` and 1 - 2^-2n+1 beyond).  Range
+factor is at least 0.707 at ``n = 1`` and at least about ``1 - 2^(1-2n)``
+beyond).  Range
 [0, 5_001_211_795]: ``K_30 * sqrt(2) * 2^31 = 5_001_211_727.2`` for the int32 corners
 plus at most 2.33 per floored iteration (the largest seen is 5_001_211_737, for
 ``(y, x) = (INT32_MIN, INT32_MAX)``, 30 iterations): 33 bits unsigned, returned as
 int64.  To remove the gain, multiply by
 ``cordic_inv_gain_q31(n)`` (``round(2^31 / K_n)``) with a rounding Q31 product,
 ``(magnitude * g + 2^30) >> 31`` in int64 (no overflow: the product is about
-``|v| * 2^31 <= sqrt(2) * 2^62 < 2^63``); the compensated result is at most
-``sqrt(2) * 2^31`` for corner inputs and at most ``2^31`` for inputs on or
-inside the Q31 unit circle.
+``|v| * 2^31 <= sqrt(2) * 2^62 < 2^63``); the compensated result is about
+``|v|`` (within 10 counts at 30 iterations in the tests), so about
+``sqrt(2) * 2^31`` at most for corner inputs and about ``2^31`` for inputs on
+the Q31 unit circle.
 
 Measured angle accuracy
 -----------------------
@@ -59,21 +61,57 @@ amplitude).  Effective bits = 31 - log2(worst error): the word length of an
 ideally rounded binary angle with the same worst-case error.  ``small`` is
 the worst error at radius 2^14.
 
-=====  ==============  ============  =============  ========  ============
- iter  worst [LSB]     worst [deg]   worst [arcsec] eff bits  small [LSB]
-=====  ==============  ============  =============  ========  ============
-TABLE_PLACEHOLDER
-=====  ==============  ============  =============  ========  ============
+=====  ==============  ============  ==============  ========  ============
+ iter     worst [LSB]   worst [deg]  worst [arcsec]  eff bits   small [LSB]
+=====  ==============  ============  ==============  ========  ============
+    1    536870912.00     4.500e+01       1.620e+05      2.00  536870912.00
+    2    316933406.00     2.657e+01       9.563e+04      2.76  316933406.00
+    3    167458659.22     1.404e+01       5.053e+04      3.68  167458907.38
+    4     85004723.12     7.125e+00       2.565e+04      4.66   84998355.24
+    5     42667247.88     3.576e+00       1.287e+04      5.65   42664155.01
+    6     21354460.61     1.790e+00       6.444e+03      6.65   21354094.34
+    7     10679832.39     8.952e-01       3.223e+03      7.65   10679148.38
+    8      5340205.08     4.476e-01       1.611e+03      8.65    5339709.45
+    9      2670162.88     2.238e-01       8.057e+02      9.65    2669726.71
+   10      1335086.97     1.119e-01       4.029e+02     10.65    1334880.60
+   11       667542.34     5.595e-02       2.014e+02     11.65     667384.62
+   12       333771.83     2.798e-02       1.007e+02     12.65     333666.85
+   13       166886.07     1.399e-02       5.036e+01     13.65     166851.78
+   14        83444.56     6.994e-03       2.518e+01     14.65      83420.12
+   15        41722.62     3.497e-03       1.259e+01     15.65      41714.36
+   16        20862.47     1.749e-03       6.295e+00     16.65      20857.72
+   17        10432.88     8.745e-04       3.148e+00     17.65      10427.72
+   18         5217.70     4.373e-04       1.574e+00     18.65       5214.84
+   19         2609.96     2.188e-04       7.876e-01     19.65       2608.11
+   20         1307.05     1.096e-04       3.944e-01     20.65       1305.38
+   21          655.29     5.493e-05       1.977e-01     21.64        653.38
+   22          329.39     2.761e-05       9.939e-02     22.64        328.32
+   23          166.74     1.398e-05       5.031e-02     23.62        166.12
+   24           85.78     7.190e-06       2.588e-02     24.58         85.12
+   25           45.33     3.799e-06       1.368e-02     25.50         44.28
+   26           25.61     2.147e-06       7.729e-03     26.32         24.28
+   27           16.54     1.386e-06       4.990e-03     26.95         14.28
+   28           10.29     8.628e-07       3.106e-03     27.64          9.46
+   29            8.41     7.045e-07       2.536e-03     27.93          7.12
+   30            8.14     6.823e-07       2.456e-03     27.97          6.12
+=====  ==============  ============  ==============  ========  ============
 
-The error halves with each iteration (one bit per iteration): after ``n``
-micro-rotations the residual angle is at most ``atan(2^-(n-1))``.  It stops
-improving at about 27-28 iterations, at a few LSB (about 29 effective bits),
-because two word-length terms then dominate: the table entries are rounded
-to whole LSB of the 32-bit angle (each of the ``n`` entries is off by up to
-0.5 LSB, and the last entries, 5, 3, 1 LSB, are relatively very coarse), and
-the floor in every ``>> i`` perturbs the (x, y) direction by up to
-``sqrt(2) / 2^30`` rad = 0.9 LSB per iteration.  See docs/cordic.md for the
-derived bound the tests assert.
+The error halves with each iteration (one bit per iteration) up to about 25
+iterations: after ``n`` micro-rotations the residual angle is at most
+``atan(2^-(n-1))``, which is what the sweep finds.  From 26 on the halving
+slows (25.6, 16.5, 10.3, 8.4, 8.1 LSB) and it stops improving at 29-30
+iterations, at about 8 LSB (28 effective bits, 0.0025 arcsec), because two
+word-length terms take over from the residual: (a) each table entry is
+rounded to a whole LSB of the 32-bit angle, and these errors add up to as
+much as 6.6 LSB over 30 entries (the last ones, 5, 3, 1, are very coarse
+relative to their exact 5.09, 2.55, 1.27); (b) the floor in every ``>> i``
+moves the normalised (x, y), whose length is only about 2^31, by up to one
+count per coordinate, i.e. up to ``sqrt(2) / 2^30`` rad = 0.9 LSB of
+direction per iteration.  Doing better would need fractional angle bits in
+the table and guard bits in x and y, for no practical gain: resolver
+signals digitised by a 12-16-bit ADC carry angle noise of order 2^-14 turn
+(2^18 LSB), so 16-20 iterations already put the CORDIC far below the
+signal's own noise.  The derived bound the tests assert is in docs/cordic.md.
 """
 
 import math
@@ -89,9 +127,9 @@ MAX_ITERATIONS = 30
 # CORDIC angle table: ATAN_TABLE[i] = round(atan(2^-i) * 2^32 / (2*pi)), the
 # micro-rotation angles in binary-angle units (2^32 counts per turn), i = 0..29.
 # Starts 0x20000000 (45 deg), 0x12E4051E, 0x09FB385B, 0x051111D4 and ends
-# 5, 3, 1.  float64 is accurate enough here: the products are below 2^29 and
-# none is within 2^-20 of a rounding tie (checked against a big-int
-# computation in tests/ref_cordic.py).  Stored int32, read-only.
+# 5, 3, 1.  float64 is accurate enough here: the products are below 2^29 (error
+# ~2^-23 LSB) and none is within 0.01 LSB of a rounding tie (checked against a
+# big-int computation in tests/ref_cordic.py).  Stored int32, read-only.
 ATAN_TABLE = np.array(
     [math.floor(math.atan(2.0**-i) * 2.0**31 / math.pi + 0.5) for i in range(MAX_ITERATIONS)],
     dtype=np.int32,
@@ -108,7 +146,9 @@ def _check_iterations(iterations):
             f"iterations must be an integer in 1..{MAX_ITERATIONS}, got {iterations!r}"
         ) from None
     if n != iterations or not 1 <= n <= MAX_ITERATIONS:
-        raise ValueError(f"iterations must be an integer in 1..{MAX_ITERATIONS}, got {iterations!r}")
+        raise ValueError(
+            f"iterations must be an integer in 1..{MAX_ITERATIONS}, got {iterations!r}"
+        )
     return n
 
 

@@ -176,12 +176,19 @@ def derived_gains(cfg):
     return kp, ki, kii
 
 
+def sample_offset(t0, j, n, T):
+    """Instant of sample ``j`` of ``n`` within the ISR period [s]: ``(t0 + j T/n) mod T``."""
+    t = t0 + j * T / n
+    return t - T if t >= T else t
+
+
 def demod_reference(cfg):
     """Q15 reference table (M phases x N samples) of the carrier at the sample instants.
 
     Entry ``[m, j]`` is ``sin(2 pi f_ex (m T + t_j) + phi)`` in Q15 (rounded,
-    saturated at 32767), ``t_j = sample_time + j T / N``.  In rectify mode
-    only its sign is used.
+    saturated at 32767), ``t_j = (sample_time + j T / N) mod T`` (the samples
+    of ISR ``k`` are taken within its period).  In rectify mode only its sign
+    is used.
     """
     T = 1.0 / cfg.isr_hz
     m_ph = int(round(cfg.isr_hz / cfg.excitation_hz))
@@ -190,7 +197,7 @@ def demod_reference(cfg):
     phi = math.radians(cfg.carrier_phase_deg)
     for m in range(m_ph):
         for j in range(n):
-            t = m * T + cfg.sample_time_us * 1e-6 + j * T / n
+            t = m * T + sample_offset(cfg.sample_time_us * 1e-6, j, n, T)
             v = math.sin(TWO_PI * cfg.excitation_hz * t + phi)
             ref[m, j] = max(-32768, min(32767, round(v * 32768.0)))
     return ref

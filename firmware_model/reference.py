@@ -104,7 +104,10 @@ def reference_isr(s, p, q, adc_sin, adc_cos, i_fb, v_cmd):
             s.dc_cos += (qc - s.dc_cos) * k
             qs -= s.dc_sin
             qc -= s.dc_cos
-        t = m * q.T + q.t0 + j * q.T / n
+        tj = q.t0 + j * q.T / n
+        if tj >= q.T:  # samples wrap into the same ISR period (params.sample_offset)
+            tj -= q.T
+        t = m * q.T + tj
         r = math.sin(q.ex_w * t + q.phi)
         if p.demod_mode == 0:
             sg = 1.0 if r >= 0.0 else -1.0

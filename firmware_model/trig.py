@@ -40,13 +40,14 @@ Table rounding 0.5 (times ``cos d``) + 0.5 * ``|sin d|`` (the cosine entry's
 rounding, <= 0.0016) + final rounding 0.5 + ``sin(d)`` approximation
 (Q39 floors, ``PI_Q29`` rounding, omitted d^5/120) <= 0.012 + ``1 - cos d``
 approximation (omitted d^4/24 = 0.008, floors) <= 0.009, total
-**<= 1.03 LSB** (``TRIG_Q31_BOUND_LSB``).  Measured worst case over 2^22
-random angles, every sector edge and centre and the special angles:
-MEASURED_Q31 LSB for both sine and cosine.
+**<= 1.03 LSB** (``TRIG_Q31_BOUND_LSB``).  Measured worst case against
+``math.sin`` / ``math.cos`` over 2^24 random angles, every sector edge and
+centre with their neighbours, the edge corpus and a dense sweep around
+90 deg: 1.0036 LSB (sine) and 1.0053 LSB (cosine).
 
 Q15 is the Q31 result rounded: ``sat16((v + 2^15) >> 16)`` (round half up).
 Its error is at most 0.5 + 1.03 / 2^16 = 0.50002 LSB (Q15); measured
-MEASURED_Q15 LSB outside the saturation zone.
+0.500013 LSB outside the saturation zone, 1.0 LSB inside it (at 90 deg).
 
 Saturation
 ----------
@@ -71,8 +72,8 @@ SIN_TABLE_SIZE = 1 << SIN_TABLE_BITS
 
 # Sine table at sector centres: SIN_TABLE[k] = round(sin((k + 1/2) * 2*pi / 1024) * 2^31),
 # k = 0..1023, Q31 (int32, read-only).  No entry is +-1.0.  float64 is accurate to
-# ~2^-21 LSB here and no value is that close to a rounding tie (checked against a
-# big-int computation in tests/ref_cordic.py).
+# ~2^-21 LSB here and the closest value is 2^-12 LSB from a rounding tie (checked
+# against a big-int computation in tests/ref_cordic.py).
 SIN_TABLE = np.array(
     [
         math.floor(math.sin((k + 0.5) * 2.0 * math.pi / SIN_TABLE_SIZE) * 2.0**31 + 0.5)

@@ -27,7 +27,7 @@ def _angle_error_lsb(angle, y, x):
 
 
 @njit(cache=True)
-def _sweep_kernel(iterations, n_angles, radius, n_random, seed, atan_table):
+def _sweep_kernel(iterations, n_angles, radius, rand_y, rand_x, atan_table):
     """Worst |error| [LSB] of the CORDIC angle over a sweep (see atan2_error_sweep)."""
     worst = 0.0
     # The int32 corners and axis ends (INT32_MIN included).
@@ -48,10 +48,9 @@ def _sweep_kernel(iterations, n_angles, radius, n_random, seed, atan_table):
             continue
         a, _m = _atan2_cordic_kernel(yi, xi, iterations, atan_table)
         worst = max(worst, _angle_error_lsb(a, yi, xi))
-    np.random.seed(seed)
-    for _ in range(n_random):
-        xi = np.int64(np.random.randint(-(2**31), 2**31))
-        yi = np.int64(np.random.randint(-(2**31), 2**31))
+    for j in range(rand_y.size):
+        yi = np.int64(rand_y[j])
+        xi = np.int64(rand_x[j])
         if xi == 0 and yi == 0:
             continue
         a, _m = _atan2_cordic_kernel(yi, xi, iterations, atan_table)
@@ -77,7 +76,7 @@ def atan2_error_sweep(iterations, n_angles=4096, radius=2.0**31 - 1, n_random=0,
         combinations of INT32_MIN, INT32_MIN + 1, 0 and INT32_MAX (not both 0)
         are always included.
     seed : int
-        Seed of the random pairs.
+        Seed of the random pairs (``numpy.random.default_rng``).
 
     Returns
     -------
@@ -85,9 +84,10 @@ def atan2_error_sweep(iterations, n_angles=4096, radius=2.0**31 - 1, n_random=0,
         Worst ``|angle - atan2(y, x) * 2^31 / pi|`` [binary-angle LSB], the
         reference being the exact angle of the integer inputs.
     """
-    return _sweep_kernel(
-        int(iterations), int(n_angles), float(radius), int(n_random), int(seed), ATAN_TABLE
-    )
+    rng = np.random.default_rng(int(seed))
+    ry = rng.integers(-(2**31), 2**31, int(n_random), dtype=np.int64)
+    rx = rng.integers(-(2**31), 2**31, int(n_random), dtype=np.int64)
+    return _sweep_kernel(int(iterations), int(n_angles), float(radius), ry, rx, ATAN_TABLE)
 
 
 def cordic_table(n_angles=4096, n_random=4096):
@@ -114,9 +114,9 @@ def cordic_table(n_angles=4096, n_random=4096):
     )
     lines = [
         "CORDIC atan2 (firmware_model.cordic): worst-case angle error vs math.atan2",
-        f"binary angle: 2^32 counts per turn, 1 LSB = {deg_per_lsb * 3600.0:.6f} arcsec; "
-        f"sweep of {n_angles} angles at |v| = 2^31 - 1 and at 2^14, "
-        f"plus {n_random} random int32 pairs",
+        f"binary angle: 2^32 counts per turn, 1 LSB = {deg_per_lsb * 3600.0:.6f} arcsec",
+        f"inputs: {n_angles} angles at |v| = 2^31 - 1, {n_random} random int32 pairs and the",
+        f"int32 corners; last column: {n_angles} angles at |v| = 2^14 (Q15-range amplitude)",
         "",
         head,
         "-" * len(head),
@@ -129,9 +129,10 @@ def cordic_table(n_angles=4096, n_random=4096):
             f"{n:>4}  {full:>14.2f}  {full * deg_per_lsb:>12.3e}  "
             f"{full * deg_per_lsb * 3600.0:>14.3e}  {bits:>8.2f}  {small:>14.2f}"
         )
-    lines.append("")
-    lines.append(
-        "About one bit per iteration until ~27 iterations; then the 32-bit angle table's "
-        "rounding and the floor of each >> limit it to a few LSB."
-    )
+    lines += [
+        "",
+        "About one bit per iteration up to ~25 iterations; it stops improving at 29-30",
+        "(a few LSB, ~28 effective bits) where the rounding of the 32-bit angle table and",
+        "the floor in each >> i dominate. Effective bits = 31 - log2(worst LSB).",
+    ]
     return "\n".join(lines)

@@ -1,0 +1,101 @@
+"""``rdc-emu run``: simulate a scenario and write trace.npz, summary.json, plot.png."""
+
+import math
+import os
+
+import numpy as np
+
+from firmware_model.registers import FAULT_NAMES, STATE_NAMES
+from rdc import scenario as scn
+from rdc.metrics import rms, step_metrics
+from rdc.output import atomic_dir, write_json
+from rdc.plots import run_plot
+from rdc.simulate import build, progress_stream, simulate
+
+
+def summarize(result):
+    """The summary.json dictionary of a finished run."""
+    m = result.model
+    sc = m.scenario
+    tr = result.trace
+    c = m.compiled
+    n = m.n_isr
+    sim_s = n / sc["run"]["isr_hz"]
+    metrics = {}
+    cm = sc["command"]
+    if cm["kind"] == "velocity_step" and "motion" not in sc:
+        target = cm["amplitude_rpm"] * math.pi / 30.0
+        metrics.update(step_metrics(tr["t"], tr["omega"], target, cm["start_s"]))
+    half = tr["t"] >= tr["t"][-1] / 2 if tr["t"].size else slice(0, 0)
+    metrics["err_rms"] = rms(tr["err"][half])
+    metrics["v_ripple_rms"] = rms((tr["v_est"] - tr["omega"])[half])
+    st = result.fw_state
+    sat = {k: int(st[k]) for k in ("sat_adc", "sat_demod", "sat_vel", "sat_acc", "sat_cur")}
+    metrics["saturation"] = sat
+    faults = int(st["faults"])
+    metrics["faults"] = [name for bit, name in FAULT_NAMES.items() if faults & bit]
+    return {
+        "scenario": sc,
+        "gains": c.gains,
+        "metrics": metrics,
+        "isr_count": n,
+        "recorded": int(tr["t"].size),
+        "reference": "float" if m.reference else None,
+        "latency_s": m.schedule["latency_s"],
+        "wall_s": result.wall_s,
+        "realtime_factor": sim_s / result.wall_s if result.wall_s > 0 else None,
+    }
+
+
+def run_command(path, out_dir, overrides, reference):
+    sc = scn.load(path, overrides)
+    model = build(sc, reference=reference == "float")
+    result = simulate(model, record_regs=sc["run"]["record"], progress=progress_stream(model.n_isr))
+    summary = summarize(result)
+    with atomic_dir(out_dir) as tmp:
+        if sc["run"]["record"]:
+            arrays = dict(result.trace)
+            if result.regs is not None and result.regs.size:
+                for name in STATE_NAMES:
+                    arrays["reg_" + name] = result.regs[name]
+            np.savez_compressed(os.path.join(tmp, "trace.npz"), **arrays)
+            title = (
+                f"{sc['firmware']['rdc']} RDC, {sc['command']['kind']} "
+                f"{sc['command']['amplitude_rpm']:g} rpm"
+                + (" (float twin)" if model.reference else "")
+            )
+            run_plot(result.trace, title, os.path.join(tmp, "plot.png"))
+        write_json(os.path.join(tmp, "summary.json"), summary)
+    _print_table(summary, out_dir)
+    return 0
+
+
+def _fmt(v, unit=""):
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.4g}{unit}"
+    return f"{v}{unit}"
+
+
+def _print_table(s, out_dir):
+    m = s["metrics"]
+    g = s["gains"]
+    rows = [
+        ("ISRs", _fmt(s["isr_count"])),
+        ("wall time", _fmt(s["wall_s"], " s")),
+        ("real-time factor", _fmt(s["realtime_factor"], "x")),
+        ("K_PRD / K_IRD / K_IIRD", f"{g['kp']:.5g} 1/s, {g['ki']:.5g} 1/s^2, {g['kii']:.5g} 1/s^3"),
+        ("rise time", _fmt(m.get("rise_time_s"), " s")),
+        ("overshoot", _fmt(m.get("overshoot_pct"), " %")),
+        ("settling time (2 %)", _fmt(m.get("settling_time_s"), " s")),
+        ("oscillation cycles", _fmt(m.get("oscillation_cycles"))),
+        ("tracking error rms", _fmt(m["err_rms"], " rad (elec)")),
+        ("velocity ripple rms", _fmt(m["v_ripple_rms"], " rad/s")),
+        ("saturation events", ", ".join(f"{k}={v}" for k, v in m["saturation"].items())),
+        ("faults", ", ".join(m["faults"]) or "none"),
+    ]
+    w = max(len(r[0]) for r in rows)
+    print(f"rdc-emu run -> {out_dir}/")
+    for k, v in rows:
+        print(f"  {k:<{w}}  {v}")
