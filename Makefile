@@ -28,7 +28,7 @@ format: $(STAMP)
 	$(BIN)/ruff format rdc firmware_model tests benches
 
 bench: $(STAMP)
-	$(BIN)/python -m pytest benches --benchmark-only
+	$(BIN)/python -m pytest benches -p no:cacheprovider --benchmark-only -o python_files="bench_*.py"
 
 clean:
 	rm -rf $(VENV) build *.egg-info
