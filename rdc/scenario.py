@@ -690,7 +690,7 @@ SCHEMA = (
         "enum",
         "velocity_step",
         "Velocity command shape (closed loop only).",
-        choices=("none", "velocity_step", "velocity_sine", "velocity_chirp"),
+        choices=("none", "velocity_step", "velocity_sine", "velocity_chirp", "velocity_ramp"),
     ),
     _f(
         "command",
@@ -714,6 +714,18 @@ SCHEMA = (
         cross="< run.isr_hz / 2",
     ),
     _f("command", "start_s", "float", 0.01, "Time the command starts.", "s", lo=0),
+    _f(
+        "command",
+        "ramp_rpm_per_s",
+        "float",
+        10000.0,
+        "velocity_ramp: slope of the ramp from start_s until it reaches amplitude_rpm (then "
+        "it holds): constant acceleration.",
+        "rpm/s",
+        lo=0,
+        lo_open=True,
+        hi=1e7,
+    ),
     # ---- [motion] -------------------------------------------------------------------
     _f(
         "motion",

@@ -39,6 +39,7 @@ WAVES = {
     "velocity_sine": tl.WAVE_SINE,
     "chirp": tl.WAVE_CHIRP,
     "velocity_chirp": tl.WAVE_CHIRP,
+    "velocity_ramp": tl.WAVE_RAMP,
 }
 
 
@@ -263,7 +264,15 @@ def simulate(model, record_regs=True, progress=None):
     else:
         motion = np.zeros(5)
     cm, di = sc["command"], sc["disturbance"]
-    cmd = np.array([WAVES[cm["kind"]], cm["amplitude_rpm"], cm["frequency_hz"], cm["start_s"]])
+    cmd = np.array(
+        [
+            WAVES[cm["kind"]],
+            cm["amplitude_rpm"],
+            cm["frequency_hz"],
+            cm["start_s"],
+            cm["ramp_rpm_per_s"],
+        ]
+    )
     dist = np.array([WAVES[di["kind"]], di["amplitude_nm"], di["frequency_hz"], di["start_s"]])
     rng = np.random.default_rng(run["seed"])
     n_s = cfg.samples_per_isr

@@ -51,6 +51,7 @@ WAVE_NONE = 0
 WAVE_STEP = 1
 WAVE_SINE = 2
 WAVE_CHIRP = 3
+WAVE_RAMP = 4
 
 # Indices of the per-ISR SI trace columns (float64 matrix, one row per recorded ISR).
 TRACE_COLUMNS = (
@@ -99,18 +100,24 @@ N_AUX = 10
 
 
 @njit(cache=True)
-def wave(kind, t, amplitude, frequency_hz, start_s, stop_s):
+def wave(kind, t, amplitude, frequency_hz, start_s, stop_s, rate=0.0):
     """A command or disturbance waveform at time ``t`` [s].
 
     step: ``amplitude`` from ``start_s``; sine: ``amplitude sin(2 pi f (t - start))``
     from ``start_s``; chirp: ``amplitude sin(phi(t))``, a linear sweep from 0 Hz at
-    ``start_s`` to ``frequency_hz`` at ``stop_s``.  Zero before ``start_s``.
+    ``start_s`` to ``frequency_hz`` at ``stop_s``; ramp: ``rate (t - start)`` until it
+    reaches ``amplitude``, then ``amplitude``.  Zero before ``start_s``.
     """
     if kind == WAVE_NONE or t < start_s:
         return 0.0
     tau = t - start_s
     if kind == WAVE_STEP:
         return amplitude
+    if kind == WAVE_RAMP:
+        v = rate * tau
+        if amplitude >= 0.0:
+            return min(v, amplitude)
+        return max(-v, amplitude)
     if kind == WAVE_SINE:
         return amplitude * math.sin(2.0 * math.pi * frequency_hz * tau)
     span = max(stop_s - start_s, 1e-12)
@@ -296,7 +303,8 @@ def _run_isr(
     record_regs,
 ):
     """One ISR (fixed point or float twin) and its trace row."""
-    v_cmd_si = wave(int(cmd[0]), t_ev, cmd[1], cmd[2], cmd[3], duration_s) * (math.pi / 30.0)
+    v_cmd_si = wave(int(cmd[0]), t_ev, cmd[1], cmd[2], cmd[3], duration_s, cmd[4])
+    v_cmd_si *= math.pi / 30.0
     vq = round(v_cmd_si / sc[1])
     vq = max(-(2**46), min(2**46, vq))
     if dyno:
