@@ -8,9 +8,12 @@ Pole placement for ``bandwidth_hz``
 -----------------------------------
 Equation (1), ``P_RD/P_RES = (K_P s + K_I) / (s^2 + K_P s + K_I)``, is placed
 with both poles at ``-omega_n`` (critical damping, ``K_P = 2 omega_n``,
-``K_I = omega_n^2``), and ``omega_n`` is chosen so that the -3 dB frequency of
-equation (1) equals ``bandwidth_hz``: for zeta = 1,
-``omega_3dB = omega_n * sqrt(3 + sqrt(10)) = 2.4823 omega_n``.
+``K_I = omega_n^2``).  For the continuous equation (1) the -3 dB frequency is
+``omega_n * sqrt(3 + sqrt(10)) = 2.4823 omega_n``; the firmware runs the loop
+in forward Euler at the ISR rate, which raises the -3 dB frequency (by about
+11 % at 600 Hz / 16 kHz), so ``omega_n`` is solved numerically such that the
+implemented discrete loop (``tracking_response``) is exactly -3 dB at
+``bandwidth_hz``.
 In observer mode the third gain is ``K_IIRD = kii_fraction * omega_n * K_IRD``
 (a slow integral term that removes the feed-forward offset, claim C6); the
 characteristic polynomial ``s^3 + K_P s^2 + K_I s + K_II`` stays stable for
@@ -164,9 +167,73 @@ def _need(cond, field, value, allowed):
         raise GainError(field, value, allowed)
 
 
+def tracking_response(f, kp, ki, kii, isr_hz):
+    """``P_RD / P_RES`` of the firmware's tracking loop as implemented (forward Euler at the
+    ISR rate, ``tracking.rdc_update``) at frequencies ``f`` [Hz] (numpy, complex).
+
+    ``H = G / (1 + G)`` with ``G = (kp' + ki' I + kii' I^2) / (z - 1)``,
+    ``I = z / (z - 1)``, ``kp' = K_P T``, ``ki' = K_I T^2``, ``kii' = K_II T^3``.
+    """
+    T = 1.0 / isr_hz
+    z = np.exp(2j * math.pi * np.asarray(f, float) * T)
+    integ = z / (z - 1.0)
+    g = (kp * T + ki * T * T * integ + kii * T**3 * integ * integ) / (z - 1.0)
+    return g / (1.0 + g)
+
+
+def tracking_poles(kp, ki, kii, isr_hz):
+    """Closed-loop poles (z-plane) of the tracking loop: roots of
+    ``(z-1)^3 + kp'(z-1)^2 + ki' z (z-1) + kii' z^2`` (observer) or
+    ``(z-1)^2 + kp'(z-1) + ki' z`` (``kii = 0``)."""
+    T = 1.0 / isr_hz
+    a, b, c = kp * T, ki * T * T, kii * T**3
+    if c == 0.0:
+        # one integrator in the compensator: (z-1)^2 + kp'(z-1) + ki' z
+        return np.roots([1.0, a + b - 2.0, 1.0 - a])
+    # expand in powers of z
+    poly = np.array([1.0, -3.0, 3.0, -1.0]) + a * np.array([0.0, 1.0, -2.0, 1.0])
+    poly = poly + b * np.array([0.0, 1.0, -1.0, 0.0]) + c * np.array([0.0, 1.0, 0.0, 0.0])
+    return np.roots(poly)
+
+
+def _placed(wn, cfg):
+    kp, ki = 2.0 * wn, wn * wn
+    kii = cfg.kii_fraction * wn * ki if cfg.rdc == "observer" else 0.0
+    return kp, ki, kii
+
+
 def derived_gains(cfg):
-    """K_PRD, K_IRD, K_IIRD [1/s, 1/s^2, 1/s^3] from the config (SI, unquantised)."""
-    wn = TWO_PI * cfg.bandwidth_hz / BW_PER_OMEGA_N
+    """K_PRD, K_IRD, K_IIRD [1/s, 1/s^2, 1/s^3] from the config (SI, unquantised).
+
+    Placement (module docstring): both poles of equation (1) at ``-omega_n``,
+    ``omega_n`` solved (bisection) so that the implemented discrete loop, with
+    ``K_IIRD`` in observer mode, is -3 dB at ``bandwidth_hz``.  Explicit ``kp``,
+    ``ki``, ``kii`` override.  Raises GainError if the placed loop is unstable.
+    """
+    if cfg.kp is not None and cfg.ki is not None:
+        wn = math.sqrt(cfg.ki)
+    else:
+        target = 1.0 / math.sqrt(2.0)
+        lo = 0.2 * TWO_PI * cfg.bandwidth_hz / BW_PER_OMEGA_N
+        hi = 3.0 * TWO_PI * cfg.bandwidth_hz / BW_PER_OMEGA_N
+        for _ in range(80):
+            mid = 0.5 * (lo + hi)
+            h = abs(tracking_response([cfg.bandwidth_hz], *_placed(mid, cfg), cfg.isr_hz)[0])
+            if h < target:
+                lo = mid
+            else:
+                hi = mid
+        wn = 0.5 * (lo + hi)
+        kp, ki, kii = _placed(wn, cfg)
+        ok = np.all(np.abs(tracking_poles(kp, ki, kii, cfg.isr_hz)) < 1.0)
+        h = abs(tracking_response([cfg.bandwidth_hz], kp, ki, kii, cfg.isr_hz)[0])
+        if not ok or abs(h - target) > 1e-6:
+            raise GainError(
+                "firmware.bandwidth_hz",
+                cfg.bandwidth_hz,
+                f"a bandwidth the ISR-rate loop can realise stably at isr_hz="
+                f"{cfg.isr_hz:g} (roughly up to isr_hz/8)",
+            )
     kp = cfg.kp if cfg.kp is not None else 2.0 * wn
     ki = cfg.ki if cfg.ki is not None else wn * wn
     if cfg.rdc == "observer":

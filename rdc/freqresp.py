@@ -1,0 +1,276 @@
+"""Frequency responses measured through the emulator (sine dwell), analytic overlays,
+and stability margins.
+
+Estimator: for each frequency ``f`` one closed-loop (or dynamometer) run with a
+sine excitation at ``f``; after a settling time the input and output traces
+are fitted by least squares with ``c + a sin(2 pi f t) + b cos(2 pi f t)`` over
+a whole number of periods; the response is the ratio of the fitted phasors
+(``b + j a`` each, so phase is referred to the same sine).  Both signals are
+sampled at the same instants (the first ADC sample of each ISR), so the ratio
+carries no artificial sample delay.
+
+Responses (name: output / input, excitation):
+
+* ``sensor-position``: ``p_est / theta``, prescribed sine motion (dynamometer).
+* ``sensor-velocity``: ``v_est / omega``, prescribed sine motion.
+* ``velocity-closed``: ``omega / v_cmd``, sine velocity command, closed loop.
+* ``velocity-open``: the open velocity loop ``L``.  Measured in closed loop as
+  ``L = T_v / (1 - T_v)`` with ``T_v = v_est / v_cmd`` (exact for a single
+  loop that the command enters at the summing junction ``v_cmd - v_est``).
+* ``stiffness``: ``td / omega`` (dynamic stiffness [Nm s/rad]), sine load torque,
+  closed loop; the second column ``td_est / td``.
+"""
+
+import math
+
+import numpy as np
+
+from rdc import scenario as scn
+from rdc.simulate import build, simulate
+
+RESPONSES = ("sensor-position", "sensor-velocity", "velocity-closed", "velocity-open", "stiffness")
+
+
+def fit_phasor(t, y, f):
+    """Least-squares phasor of ``y`` at frequency ``f``: complex ``b + j a`` for
+    ``y ~ c + a sin(wt) + b cos(wt)`` (so ``A sin(wt + phi)`` gives ``A e^{j phi}``)."""
+    w = 2.0 * math.pi * f
+    m = np.column_stack([np.ones_like(t), np.sin(w * t), np.cos(w * t)])
+    coef, *_ = np.linalg.lstsq(m, y, rcond=None)
+    return complex(coef[1], coef[2])
+
+
+def _dwell_times(f, settle_s):
+    """Settling time and fit window for frequency f: at least 4 periods and 50 ms of fit
+    (the fit averages the angle-quantisation noise of the velocity estimate)."""
+    period = 1.0 / f
+    n_fit = max(4, math.ceil(0.05 / period))
+    settle = max(settle_s, 2 * period)
+    return settle, n_fit * period
+
+
+def _overrides_for(response, f, amp):
+    if response in ("sensor-position", "sensor-velocity"):
+        return [
+            ("motion", "kind", "sine"),
+            ("motion", "amplitude_deg", amp),
+            ("motion", "frequency_hz", f),
+        ]
+    if response in ("velocity-closed", "velocity-open"):
+        return [
+            ("command", "kind", "velocity_sine"),
+            ("command", "amplitude_rpm", amp),
+            ("command", "frequency_hz", f),
+            ("command", "start_s", 0.0),
+        ]
+    return [
+        ("command", "kind", "none"),
+        ("disturbance", "kind", "sine"),
+        ("disturbance", "amplitude_nm", amp),
+        ("disturbance", "frequency_hz", f),
+        ("disturbance", "start_s", 0.0),
+    ]
+
+
+DEFAULT_AMPLITUDE = {
+    "sensor-position": 2.0,
+    "sensor-velocity": 2.0,
+    "velocity-closed": 50.0,
+    "velocity-open": 50.0,
+    "stiffness": 0.05,
+}
+
+
+def measure(sc, response, freqs, amplitude=None, settle_s=0.02, progress=None):
+    """Sine-dwell frequency response of ``response`` at ``freqs`` [Hz] through the emulator.
+
+    Parameters
+    ----------
+    sc : dict
+        Resolved scenario (the base; the excitation keys are overridden).
+    response : str
+        One of RESPONSES.
+    freqs : array of float > 0
+        [Hz]
+    amplitude : float or None
+        Excitation amplitude: [deg] mechanical (sensor-*), [rpm] (velocity-*),
+        [Nm] (stiffness); defaults in DEFAULT_AMPLITUDE.
+    settle_s : float >= 0
+        Minimum settling time before the fit window [s].
+
+    Returns
+    -------
+    dict with ``f`` [Hz], ``h`` (complex response), and for stiffness ``h2``
+    (td_est / td).
+    """
+    if response not in RESPONSES:
+        raise scn.ScenarioError("--response", response, f"one of {', '.join(RESPONSES)}")
+    amp = DEFAULT_AMPLITUDE[response] if amplitude is None else amplitude
+    base = {k: dict(v) for k, v in sc.items()}
+    if response.startswith("sensor"):
+        base.setdefault(
+            "motion", {"kind": "sine", "speed_rpm": 0.0, "amplitude_deg": 0.0, "frequency_hz": 0.0}
+        )
+    else:
+        base.pop("motion", None)
+    hs, h2s = [], []
+    for i, f in enumerate(freqs):
+        settle, window = _dwell_times(f, settle_s)
+        s = {k: dict(v) for k, v in base.items()}
+        for sec, key, val in _overrides_for(response, float(f), amp):
+            s[sec][key] = val
+        s["run"]["duration_s"] = settle + window
+        s["run"]["decimate"] = 1
+        s = scn.loads(_to_toml(s))  # re-validate the derived scenario
+        res = simulate(build(s), record_regs=False)
+        tr = res.trace
+        m = tr["t"] >= tr["t"][-1] - window + 0.5 / s["run"]["isr_hz"]
+        t = tr["t"][m]
+
+        def ph(name, t=t, m=m, f=f, tr=tr):
+            return fit_phasor(t, tr[name][m], f)
+
+        if response == "sensor-position":
+            h = ph("p_est") / ph("theta")
+        elif response == "sensor-velocity":
+            h = ph("v_est") / ph("omega")
+        elif response == "velocity-closed":
+            h = ph("omega") / ph("v_cmd")
+        elif response == "velocity-open":
+            tv = ph("v_est") / ph("v_cmd")
+            h = tv / (1.0 - tv)
+        else:
+            td = ph("td")
+            h = td / ph("omega")
+            h2s.append(ph("td_est") / td)
+        hs.append(h)
+        if progress is not None:
+            progress(i + 1, len(freqs))
+    out = {"f": np.asarray(freqs, float), "h": np.array(hs)}
+    if h2s:
+        out["h2"] = np.array(h2s)
+    return out
+
+
+def _to_toml(sc):
+    """Serialise a resolved scenario back to TOML (None values omitted)."""
+    lines = []
+    for sec, kv in sc.items():
+        lines.append(f"[{sec}]")
+        for k, v in kv.items():
+            if v is None:
+                continue
+            if isinstance(v, bool):
+                lines.append(f"{k} = {'true' if v else 'false'}")
+            elif isinstance(v, str):
+                lines.append(f'{k} = "{v}"')
+            elif isinstance(v, int):
+                lines.append(f"{k} = {v}")
+            else:
+                lines.append(f"{k} = {float(v)!r}")
+    return "\n".join(lines) + "\n"
+
+
+def db(h):
+    return 20.0 * np.log10(np.abs(h))
+
+
+def phase_deg(h):
+    return np.degrees(np.unwrap(np.angle(h)))
+
+
+def margins(f, h):
+    """Crossover frequency [Hz], phase margin [deg] and gain margin [dB] of an open loop
+    sampled at ``f`` (log-linear interpolation between samples); None where absent."""
+    mag = db(h)
+    ph = phase_deg(h)
+    fc = pm = gm = None
+    idx = np.flatnonzero((mag[:-1] >= 0) & (mag[1:] < 0))
+    if idx.size:
+        i = idx[0]
+        u = mag[i] / (mag[i] - mag[i + 1])
+        lf = np.log(f[i]) + u * (np.log(f[i + 1]) - np.log(f[i]))
+        fc = float(np.exp(lf))
+        pm = float(180.0 + ph[i] + u * (ph[i + 1] - ph[i]))
+    idx = np.flatnonzero((ph[:-1] > -180) & (ph[1:] <= -180))
+    if idx.size:
+        i = idx[0]
+        u = (ph[i] + 180) / (ph[i] - ph[i + 1])
+        gm = float(-(mag[i] + u * (mag[i + 1] - mag[i])))
+    return fc, pm, gm
+
+
+def eq1_response(f, kp, ki, kii=0.0):
+    """Equation (1) (``kii = 0``) or the observer's third-order form at ``f`` [Hz],
+    built with python-control from the (quantised) gains."""
+    import control
+
+    if kii:
+        sys = control.tf([kp, ki, kii], [1.0, kp, ki, kii])
+    else:
+        sys = control.tf([kp, ki], [1.0, kp, ki])
+    return np.asarray(sys(2j * np.pi * np.asarray(f, float)))
+
+
+def discrete_tracking_response(f, kp, ki, kii, isr_hz):
+    """The firmware's tracking loop as implemented (forward Euler at the ISR rate):
+    ``P_RD / P_RES`` at ``f`` [Hz], from the per-ISR gains (python-control, dt = T)."""
+    import control
+
+    T = 1.0 / isr_hz
+    kp_, ki_, kii_ = kp * T, ki * T * T, kii * T**3
+    z = control.tf([1.0, 0.0], [1.0], T)
+    integ = z / (z - 1)  # v_int += x  (sum including this sample)
+    comp = kp_ + ki_ * integ + kii_ * integ * integ
+    g = comp / (z - 1)  # P_RD[k+1] = P_RD[k] + v[k]
+    h = control.feedback(g, 1)
+    return np.asarray(h(np.exp(2j * np.pi * np.asarray(f, float) * T)))
+
+
+def tune_velocity_gain(sc, phase_margin_deg, freqs=None, progress=None):
+    """Velocity-loop KVP giving the highest crossover at ``phase_margin_deg``.
+
+    The open loop is ``L = KVP * (1 + KVI/s) * G`` where ``G`` (current loop, plant,
+    RDC or observer, timing) does not depend on KVP, so one measurement ``L0`` at the
+    scenario's KVP0 gives ``L = (KVP/KVP0) L0`` for every KVP with the same KVI.  The
+    crossover for a phase margin PM is the lowest frequency where ``180 + angle L0``
+    falls to PM (interpolated; scanning from low frequency ignores the noisy
+    high-frequency points), and ``KVP = KVP0 / |L0(f_c)|``.  The result is then
+    verified by a second measurement with the new gain.
+
+    Returns
+    -------
+    dict: ``kvp`` [A s/rad], ``crossover_hz`` (predicted), ``measured`` (crossover_hz,
+    phase_margin_deg, gain_margin_db measured with the new gain), ``f``, ``L0``, ``L``.
+    """
+    if freqs is None:
+        freqs = np.geomspace(20.0, 1000.0, 40)
+    kvp0 = sc["firmware"]["velocity_kvp"]
+    r0 = measure(sc, "velocity-open", freqs, progress=progress)
+    f, l0 = r0["f"], r0["h"]
+    pm = 180.0 + phase_deg(l0)
+    below = np.flatnonzero(pm < phase_margin_deg)
+    if below.size == 0 or below[0] == 0:
+        raise scn.ScenarioError(
+            "--phase-margin",
+            phase_margin_deg,
+            f"a phase margin reached between {f[0]:g} and {f[-1]:g} Hz",
+        )
+    i = below[0] - 1
+    u = (pm[i] - phase_margin_deg) / (pm[i] - pm[i + 1])
+    fc = float(np.exp(np.log(f[i]) + u * (np.log(f[i + 1]) - np.log(f[i]))))
+    mag = np.abs(l0[i]) * (np.abs(l0[i + 1]) / np.abs(l0[i])) ** u
+    kvp = kvp0 / mag
+    sc2 = {k: dict(v) for k, v in sc.items()}
+    sc2["firmware"]["velocity_kvp"] = float(kvp)
+    r1 = measure(sc2, "velocity-open", freqs, progress=progress)
+    fc1, pm1, gm1 = margins(r1["f"], r1["h"])
+    return {
+        "kvp": float(kvp),
+        "crossover_hz": fc,
+        "phase_margin_deg": phase_margin_deg,
+        "measured": {"crossover_hz": fc1, "phase_margin_deg": pm1, "gain_margin_db": gm1},
+        "f": f,
+        "L0": l0,
+        "L": r1["h"],
+    }
