@@ -35,9 +35,31 @@ def _build_parser():
         help="override a scenario value (TOML syntax; bare words are strings)",
     )
     r.add_argument("--reference", choices=["float"], help="run the float twin of the firmware")
+    b = sub.add_parser("bode", help="measure a frequency response through the emulator")
+    b.add_argument("scenario", nargs="?", help="scenario TOML file (default: built-in)")
+    b.add_argument(
+        "--response",
+        required=True,
+        metavar="R",
+        help="sensor-position | sensor-velocity | velocity-closed | velocity-open | stiffness",
+    )
+    b.add_argument("--from", dest="f_from", type=float, default=10.0, help="[Hz] (10)")
+    b.add_argument("--to", dest="f_to", type=float, default=2000.0, help="[Hz] (2000)")
+    b.add_argument("--points", type=int, default=30, help="frequencies, log spaced (30)")
+    b.add_argument("--out", default="out/bode", help="output directory (out/bode)")
+    b.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    t = sub.add_parser("tune", help="velocity gain for the highest crossover at a phase margin")
+    t.add_argument("scenario", nargs="?", help="scenario TOML file (default: built-in)")
+    t.add_argument("--phase-margin", type=float, required=True, metavar="DEG")
+    t.add_argument("--out", default="out/tune", help="output directory (out/tune)")
+    t.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
     sub.add_parser("defaults", help="print the default scenario as commented TOML")
     sub.add_parser("cordic-table", help="print the measured CORDIC accuracy per iteration count")
     return p
+
+
+def _stream():
+    return sys.stderr if sys.stderr.isatty() else None
 
 
 def main(argv=None):
@@ -51,6 +73,25 @@ def main(argv=None):
             from rdc.run import run_command
 
             return run_command(args.scenario, args.out, args.set, args.reference)
+        if args.command == "bode":
+            from rdc.bode import bode_command
+
+            return bode_command(
+                args.scenario,
+                args.response,
+                args.f_from,
+                args.f_to,
+                args.points,
+                args.out,
+                args.set,
+                progress=_stream(),
+            )
+        if args.command == "tune":
+            from rdc.bode import tune_command
+
+            return tune_command(
+                args.scenario, args.phase_margin, args.out, args.set, progress=_stream()
+            )
         if args.command == "defaults":
             from rdc.scenario import DEFAULT_SCENARIO_TEXT
 

@@ -106,6 +106,12 @@ def measure(sc, response, freqs, amplitude=None, settle_s=0.02, progress=None):
     if response not in RESPONSES:
         raise scn.ScenarioError("--response", response, f"one of {', '.join(RESPONSES)}")
     amp = DEFAULT_AMPLITUDE[response] if amplitude is None else amplitude
+    if amplitude is None and response.startswith("velocity"):
+        # Keep the current well inside its limit: |i| <= KVP |S| |v_cmd| with a sensitivity
+        # peak |S| <= 2, at most a quarter of the limit, so the loop stays linear.
+        fw = sc["firmware"]
+        lim_rad_s = 0.25 * fw["current_limit_a"] / (2.0 * fw["velocity_kvp"])
+        amp = min(amp, lim_rad_s * 30.0 / math.pi)
     base = {k: dict(v) for k, v in sc.items()}
     if response.startswith("sensor"):
         base.setdefault(
@@ -169,6 +175,17 @@ def _to_toml(sc):
             else:
                 lines.append(f"{k} = {float(v)!r}")
     return "\n".join(lines) + "\n"
+
+
+def minus_3db_hz(f, h):
+    """First frequency where |h| falls below -3 dB (log-linear interpolation), or None."""
+    mag = db(h)
+    below = np.flatnonzero(mag < -3.0)
+    if below.size == 0 or below[0] == 0:
+        return None
+    i = below[0] - 1
+    u = (mag[i] + 3.0) / (mag[i] - mag[i + 1])
+    return float(np.exp(np.log(f[i]) + u * (np.log(f[i + 1]) - np.log(f[i]))))
 
 
 def db(h):

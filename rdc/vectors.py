@@ -1,0 +1,256 @@
+"""Golden vectors: the firmware's parameters, tables, inputs and every register after every
+ISR, written so that a C build of the firmware (``build/replay``) or a target test harness can
+replay them and must reproduce every register bit for bit.
+
+A vector set is a directory:
+
+=================  ============================================================================
+``meta.json``      format name and version, counts, config, SHA-256 of every other file
+``params.csv``     ``name,value``: every parameter register (``PARAM_DTYPE`` order)
+``tables.csv``     ``table,index,value``: ``demod_ref`` (index ``m * n_samples + j``),
+                   ``atan_table``, ``sin_table``, ``atan2_coefs_q31``, ``atan2_coefs_q15``
+``state0.csv``     ``name,value``: the state before the first ISR (reset state unless given)
+``inputs.csv``     ``isr,i_fb,v_cmd,adc_sin_0..adc_sin_{N-1},adc_cos_0..adc_cos_{N-1}``: one row
+                   per ISR, the values exactly as the ISR receives them (int32 codes and current,
+                   int64 velocity command)
+``trace.csv``      ``isr,<every STATE_DTYPE register>``: the state after each ISR
+``vectors.npz``    the same arrays for Python (``read_vectors``)
+=================  ============================================================================
+
+All values are decimal integers.  The set is written into a temporary directory beside
+``out_dir`` and renamed into place, so a reader never sees a half-written set.
+"""
+
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+from dataclasses import asdict, is_dataclass
+
+import numpy as np
+
+from firmware_model.registers import PARAM_DTYPE, STATE_DTYPE, new_state
+
+FORMAT = "rdc-fw-vectors"
+VERSION = 1
+TABLE_NAMES = ("demod_ref", "atan_table", "sin_table", "atan2_coefs_q31", "atan2_coefs_q15")
+CSV_FILES = ("params.csv", "tables.csv", "state0.csv", "inputs.csv", "trace.csv")
+
+
+def _inputs(compiled, adc_sin, adc_cos, i_fb, v_cmd):
+    """The inputs converted exactly as ``runner.run_firmware`` converts them."""
+    n_s = int(compiled.params["n_samples"])
+    adc_sin = np.ascontiguousarray(adc_sin, dtype=np.int32).reshape(-1, n_s)
+    adc_cos = np.ascontiguousarray(adc_cos, dtype=np.int32).reshape(-1, n_s)
+    i_fb = np.ascontiguousarray(i_fb, dtype=np.int32).reshape(-1)
+    v_cmd = np.ascontiguousarray(v_cmd, dtype=np.int64).reshape(-1)
+    n = adc_sin.shape[0]
+    for name, a in (("adc_cos", adc_cos), ("i_fb", i_fb), ("v_cmd", v_cmd)):
+        if a.shape[0] != n:
+            raise ValueError(
+                f"write_vectors: {name} has {a.shape[0]} ISRs, adc_sin has {n}; all inputs "
+                "must have one row per ISR"
+            )
+    return adc_sin, adc_cos, i_fb, v_cmd
+
+
+def _write_csv(path, header, rows):
+    with open(path, "w", newline="\n") as f:
+        f.write(",".join(header) + "\n")
+        if rows.size:
+            np.savetxt(f, rows, fmt="%d", delimiter=",")
+
+
+def _write_record(path, rec, dtype):
+    with open(path, "w", newline="\n") as f:
+        f.write("name,value\n")
+        for name in dtype.names:
+            f.write(f"{name},{int(rec[name])}\n")
+
+
+def _sha256(path):
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _is_vector_set(path):
+    try:
+        with open(os.path.join(path, "meta.json")) as f:
+            return json.load(f).get("format") == FORMAT
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def write_vectors(out_dir, compiled, adc_sin, adc_cos, i_fb, v_cmd, trace, initial_state=None):
+    """Write a golden-vector set (module docstring) to ``out_dir``, atomically.
+
+    Parameters
+    ----------
+    out_dir : str or path
+        Directory to create.  An existing vector set (or empty directory) there is replaced;
+        anything else raises FileExistsError, so user files are never deleted.
+    compiled : firmware_model.params.Compiled
+        The parameters and tables the trace was produced with.
+    adc_sin, adc_cos : array of int, shape (n_isr, N)
+        Unsigned ADC codes per ISR, as passed to ``run_firmware``.
+    i_fb : array of int, shape (n_isr,)
+        Current feedback (Q15).
+    v_cmd : array of int, shape (n_isr,)
+        Velocity command (vel Q16).
+    trace : structured array of STATE_DTYPE, shape (n_isr,)
+        Every register after every ISR (``run_firmware(...)[0]``).
+    initial_state : STATE_DTYPE record, optional
+        The state before the first ISR; the reset state (all zeros) if omitted.
+
+    Returns
+    -------
+    str
+        The absolute path of the vector set.
+
+    Raises
+    ------
+    ValueError
+        Shapes or dtypes that do not fit together (the message names the argument).
+    FileExistsError
+        ``out_dir`` exists and is neither a vector set nor an empty directory.
+    """
+    if compiled.params.dtype != PARAM_DTYPE:
+        raise ValueError("write_vectors: compiled.params is not a PARAM_DTYPE record")
+    adc_sin, adc_cos, i_fb, v_cmd = _inputs(compiled, adc_sin, adc_cos, i_fb, v_cmd)
+    n, n_s = adc_sin.shape
+    trace = np.asarray(trace)
+    if trace.dtype != STATE_DTYPE or trace.shape != (n,):
+        raise ValueError(
+            f"write_vectors: trace must be a STATE_DTYPE array of shape ({n},) (one record per "
+            f"ISR), got dtype {trace.dtype} shape {trace.shape}"
+        )
+    state0 = new_state() if initial_state is None else initial_state
+    if getattr(state0, "dtype", None) != STATE_DTYPE:
+        raise ValueError("write_vectors: initial_state must be a STATE_DTYPE record")
+    tables = [np.asarray(t).astype(np.int64).reshape(-1) for t in compiled.tables]
+    if len(tables) != len(TABLE_NAMES):
+        raise ValueError(
+            f"write_vectors: compiled.tables has {len(tables)} tables, expected "
+            f"{len(TABLE_NAMES)} ({', '.join(TABLE_NAMES)})"
+        )
+
+    out_dir = os.path.abspath(os.fspath(out_dir))
+    if os.path.lexists(out_dir) and not (
+        os.path.isdir(out_dir) and (not os.listdir(out_dir) or _is_vector_set(out_dir))
+    ):
+        raise FileExistsError(
+            f"write_vectors: {out_dir} exists and is not a vector set or an empty directory; "
+            "refusing to replace it"
+        )
+    parent = os.path.dirname(out_dir)
+    os.makedirs(parent, exist_ok=True)
+    tmp = tempfile.mkdtemp(prefix=".vectors-tmp-", dir=parent)
+    try:
+        p = compiled.params
+        _write_record(os.path.join(tmp, "params.csv"), p, PARAM_DTYPE)
+        _write_record(os.path.join(tmp, "state0.csv"), state0, STATE_DTYPE)
+        with open(os.path.join(tmp, "tables.csv"), "w", newline="\n") as f:
+            f.write("table,index,value\n")
+            for name, t in zip(TABLE_NAMES, tables, strict=True):
+                rows = np.column_stack([np.arange(t.size), t])
+                f.writelines(f"{name},{i},{v}\n" for i, v in rows.tolist())
+        header = ["isr", "i_fb", "v_cmd"]
+        header += [f"adc_sin_{j}" for j in range(n_s)] + [f"adc_cos_{j}" for j in range(n_s)]
+        rows = np.column_stack([np.arange(n), i_fb, v_cmd, adc_sin, adc_cos]).astype(np.int64)
+        _write_csv(os.path.join(tmp, "inputs.csv"), header, rows)
+        cols = [np.arange(n, dtype=np.int64)] + [
+            trace[f].astype(np.int64) for f in trace.dtype.names
+        ]
+        _write_csv(
+            os.path.join(tmp, "trace.csv"), ["isr", *trace.dtype.names], np.column_stack(cols)
+        )
+        state0_arr = np.zeros(1, STATE_DTYPE)
+        state0_arr[0] = state0
+        params_arr = np.zeros(1, PARAM_DTYPE)
+        params_arr[0] = p
+        arrays = dict(zip(TABLE_NAMES, (np.asarray(t) for t in compiled.tables), strict=True))
+        np.savez_compressed(
+            os.path.join(tmp, "vectors.npz"),
+            params=params_arr,
+            state0=state0_arr,
+            adc_sin=adc_sin,
+            adc_cos=adc_cos,
+            i_fb=i_fb,
+            v_cmd=v_cmd,
+            trace=trace,
+            **arrays,
+        )
+        cfg = getattr(compiled, "config", None)
+        meta = {
+            "format": FORMAT,
+            "version": VERSION,
+            "n_isr": int(n),
+            "n_samples": int(n_s),
+            "registers": list(STATE_DTYPE.names),
+            "config": asdict(cfg) if is_dataclass(cfg) else None,
+            "replay": "build/replay DIR (make replay)",
+            "sha256": {
+                name: _sha256(os.path.join(tmp, name)) for name in (*CSV_FILES, "vectors.npz")
+            },
+        }
+        with open(os.path.join(tmp, "meta.json"), "w") as f:
+            json.dump(meta, f, indent=2)
+            f.write("\n")
+        os.chmod(tmp, 0o755)
+        if os.path.lexists(out_dir):
+            old = tempfile.mkdtemp(prefix=".vectors-old-", dir=parent)
+            os.rmdir(old)
+            os.rename(out_dir, old)
+            os.rename(tmp, out_dir)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.rename(tmp, out_dir)
+    finally:
+        if os.path.exists(tmp):
+            shutil.rmtree(tmp, ignore_errors=True)
+    return out_dir
+
+
+def read_vectors(out_dir):
+    """Load a vector set's ``vectors.npz``.
+
+    Returns
+    -------
+    dict
+        ``params`` (PARAM_DTYPE record), ``state0`` (STATE_DTYPE record), ``tables`` (tuple in
+        ``Compiled.tables`` order), ``adc_sin``, ``adc_cos`` (n_isr, N), ``i_fb``, ``v_cmd``
+        (n_isr,), ``trace`` (STATE_DTYPE, n_isr) and ``meta`` (the parsed meta.json).
+
+    Raises
+    ------
+    ValueError
+        If ``out_dir`` is not a vector set of this format and version.
+    """
+    out_dir = os.fspath(out_dir)
+    try:
+        with open(os.path.join(out_dir, "meta.json")) as f:
+            meta = json.load(f)
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"read_vectors: {out_dir} is not a vector set: {exc}") from None
+    if meta.get("format") != FORMAT or meta.get("version") != VERSION:
+        raise ValueError(
+            f"read_vectors: {out_dir}: format {meta.get('format')!r} version "
+            f"{meta.get('version')!r}, expected {FORMAT!r} version {VERSION}"
+        )
+    with np.load(os.path.join(out_dir, "vectors.npz")) as z:
+        d = {k: z[k] for k in z.files}
+    return {
+        "params": d["params"][0],
+        "state0": d["state0"][0],
+        "tables": tuple(d[name] for name in TABLE_NAMES),
+        "adc_sin": d["adc_sin"],
+        "adc_cos": d["adc_cos"],
+        "i_fb": d["i_fb"],
+        "v_cmd": d["v_cmd"],
+        "trace": d["trace"],
+        "meta": meta,
+    }
