@@ -71,7 +71,7 @@ def quantize_gain(g, field, value, per_unit, unit):
     """
     lo = MANTISSA_MIN * 2.0**-SHIFT_MAX / per_unit
     hi = MANTISSA_MAX / per_unit
-    allowed = f"representable range {lo:.4g}..{hi:.4g} {unit} (or 0 where a gain may be off)"
+    allowed = f"within the representable range {lo:.4g}..{hi:.4g} {unit}"
     if not math.isfinite(g):
         raise GainError(field, value, allowed)
     if g == 0.0:

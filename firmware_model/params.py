@@ -81,6 +81,8 @@ class FirmwareConfig:
     kt_nm_per_a : float > 0
         K_T [Nm/A], only to report the observed disturbance in Nm.
     decoupling : bool
+    decoupling_filter_hz : float > 0
+        Corner of the first-order low-pass on T_DO before decoupling [Hz].
     velocity_kvp : float > 0
         [A s/rad] (mechanical rad).
     velocity_kvi : float >= 0
@@ -125,6 +127,7 @@ class FirmwareConfig:
     kt_over_j_est: float = 2500.0
     kt_nm_per_a: float = 0.5
     decoupling: bool = False
+    decoupling_filter_hz: float = 1000.0
     velocity_kvp: float = 0.25
     velocity_kvi: float = 100.0
     current_limit_a: float = 10.0
@@ -299,10 +302,11 @@ def compile_params(cfg):
         f"isr_hz / excitation_hz must be an integer 1..{R.MAX_PHASES}",
     )
     _need(
-        n == 1 or m_ph <= 2,
-        "adc.samples_per_isr",
-        n,
-        "1 unless an ISR spans at least half a carrier period (isr_hz/excitation_hz <= 2)",
+        m_ph <= 2,
+        "resolver.excitation_hz",
+        cfg.excitation_hz,
+        "isr_hz / excitation_hz of 1 or 2: every ISR must see a carrier peak (one sample) or "
+        "half a carrier period (several samples)",
     )
     _need(
         0 < cfg.current_limit_a <= ifs,
@@ -380,6 +384,23 @@ def compile_params(cfg):
     )
     p["kdec_m"], p["kdec_s"] = m, s
     ideal["kdec"] = g
+    _need(
+        0 < cfg.decoupling_filter_hz < cfg.isr_hz / 2,
+        "firmware.decoupling_filter_hz",
+        cfg.decoupling_filter_hz,
+        f"0 < f < isr_hz/2 = {cfg.isr_hz / 2:g} Hz",
+    )
+    alpha = 1.0 - math.exp(-TWO_PI * cfg.decoupling_filter_hz / cfg.isr_hz)
+    g = alpha * 2.0**8 if cfg.decoupling else 0.0
+    m, s, gq = quantize_gain(
+        g,
+        "firmware.decoupling_filter_hz",
+        cfg.decoupling_filter_hz,
+        g / cfg.decoupling_filter_hz if g else 1.0,
+        "[Hz]",
+    )
+    p["kdf_m"], p["kdf_s"] = m, s
+    ideal["kdf"] = g
 
     i_lim = round(cfg.current_limit_a / ifs * 2**15)
     _need(

@@ -24,6 +24,7 @@ REF_PARAM_FIELDS = [
     "ki",
     "kii",
     "kff",
+    "kdf",
     "kvp",
     "kvi",
     "kdec",
@@ -47,7 +48,7 @@ def reference_params(compiled):
     """The float twin's parameter record from a ``Compiled`` (ideal, unquantised gains)."""
     cfg = compiled.config
     q = np.zeros(1, REF_PARAM_DTYPE)[0]
-    for k in ("kp", "ki", "kii", "kff", "kvp", "kvi", "kdec", "kx"):
+    for k in ("kp", "ki", "kii", "kff", "kvp", "kvi", "kdec", "kdf", "kx"):
         q[k] = compiled.ideal[k]
     q["i_lim"] = cfg.current_limit_a / cfg.current_scale_a * 32768.0
     q["amp2_low"] = cfg.amp_low_fraction**2 * HALF
@@ -132,14 +133,17 @@ def reference_isr(s, p, q, adc_sin, adc_cos, i_fb, v_cmd):
     # 4. tracking loop
     if p.rdc_mode == 1:
         s.a_int += q.kii * e
-        s.a_dist = q.ki * e + s.a_int
+        a_pi = q.ki * e + s.a_int
         s.a_ff = q.kff * s.i_fb
     else:
-        s.a_dist = q.ki * e
+        a_pi = q.ki * e
         s.a_ff = 0.0
-    s.a_o = s.a_ff + s.a_dist
+    s.a_o = s.a_ff + a_pi
     s.v_int += s.a_o
-    s.v_o = s.v_int + q.kp * e
+    kpe = q.kp * e
+    s.v_o = s.v_int + kpe
+    s.a_dist = a_pi + kpe - s.kpe_prev
+    s.kpe_prev = kpe
     prd_old = s.prd
     s.prd = _wrap_angle(prd_old + s.v_o / 65536.0)
     s.p_mech = _wrap_angle(s.p_mech + _wrap_angle(s.prd - prd_old) / p.pole_pairs)
@@ -147,7 +151,11 @@ def reference_isr(s, p, q, adc_sin, adc_cos, i_fb, v_cmd):
     ev = (s.v_cmd - s.v_o) / 65536.0
     s.v_err = ev
     s.i_p = q.kvp * ev
-    s.i_dec = q.kdec * s.a_dist / 256.0 if p.decoupling != 0 else 0.0
+    if p.decoupling != 0:
+        s.a_dist_f += q.kdf * (s.a_dist - s.a_dist_f) / 256.0
+        s.i_dec = q.kdec * s.a_dist_f / 256.0
+    else:
+        s.i_dec = 0.0
     lim = q.i_lim
     i_int_old = s.i_int
     i_int = min(lim * 65536.0, max(-lim * 65536.0, i_int_old + q.kvi * ev))

@@ -4,9 +4,14 @@ Per ISR, with ``e`` the tracking error in angle LSB (electrical):
 
 * traditional (Fig. 4, eq. 1): ``v_int += K_I e``; ``V_RD = v_int + K_P e``;
   ``P_RD += V_RD``.
-* observer (Fig. 6b): ``a_int += K_II e``; ``a_dist = K_I e + a_int``;
-  ``A_O = (K_T/J)_est I_F + a_dist``; ``v_int += A_O``; ``V_O = v_int + K_P e``;
+* observer (Fig. 6b): ``a_int += K_II e``; ``a_pi = K_I e + a_int``;
+  ``A_O = (K_T/J)_est I_F + a_pi``; ``v_int += A_O``; ``V_O = v_int + K_P e``;
   ``P_RD += V_O``.
+
+The observed disturbance ``a_dist = T_DO / J_est`` is the whole compensator
+output ``(K_P s + K_I + K_II/s) e`` as an acceleration: ``a_pi`` plus the
+per-ISR increment of ``K_P e`` (in traditional mode the same formula gives the
+traditional loop's compensator output).
 
 The ``K_P s`` term of the compensator is added after the first integrator (to
 the velocity), so no differentiator is needed.  With ``I_F`` feed-forward
@@ -124,6 +129,8 @@ def rdc_update(s, p):
     Scaling and overflow
     --------------------
     ``err`` int32 angle LSB; gains via ``gain`` (round half up, int64).
+    ``kpe_prev`` (``K_P e`` of the previous ISR) vel Q16; ``a_dist = a_pi + kpe -
+    kpe_prev`` (difference exact in int64, below 2^48).
     ``a_int``, ``a_dist``, ``a_ff``, ``a_o``: acc Q16 (int64) clamped to
     +-ACC_LIMIT (2^46); ``v_int``, ``v_o``: vel Q16 clamped to +-VEL_LIMIT
     (2^46); clamps are counted in ``sat_acc`` / ``sat_vel``.  Position:
@@ -136,19 +143,24 @@ def rdc_update(s, p):
     e = np.int64(s.err)
     if p.rdc_mode == 1:
         s.a_int = clamp_count(np.int64(s.a_int) + gain(e, p.kii_m, p.kii_s), ACC_LIMIT, s, 1)
-        a_dist = clamp_count(gain(e, p.ki_m, p.ki_s) + np.int64(s.a_int), ACC_LIMIT, s, 1)
+        a_pi = clamp_count(gain(e, p.ki_m, p.ki_s) + np.int64(s.a_int), ACC_LIMIT, s, 1)
         a_ff = clamp_count(gain(np.int64(s.i_fb), p.kff_m, p.kff_s), ACC_LIMIT, s, 1)
     else:
-        a_dist = clamp_count(gain(e, p.ki_m, p.ki_s), ACC_LIMIT, s, 1)
+        a_pi = clamp_count(gain(e, p.ki_m, p.ki_s), ACC_LIMIT, s, 1)
         a_ff = np.int64(0)
-    s.a_dist = a_dist
     s.a_ff = a_ff
-    a_o = clamp_count(a_ff + a_dist, ACC_LIMIT, s, 1)
+    a_o = clamp_count(a_ff + a_pi, ACC_LIMIT, s, 1)
     s.a_o = a_o
     v_int = clamp_count(np.int64(s.v_int) + a_o, VEL_LIMIT, s, 0)
     s.v_int = v_int
-    v_o = clamp_count(v_int + gain(e, p.kp_m, p.kp_s), VEL_LIMIT, s, 0)
+    kpe = gain(e, p.kp_m, p.kp_s)  # |K_P e| <= 2^31 * kp', far inside int64
+    v_o = clamp_count(v_int + kpe, VEL_LIMIT, s, 0)
     s.v_o = v_o
+    # Observed disturbance (as acceleration): the whole compensator output
+    # (K_P s + K_I + K_II/s) e.  Its K_P s part is the per-ISR increment of K_P e
+    # (the derivative the structure otherwise avoids is needed only here).
+    s.a_dist = clamp_count(a_pi + kpe - np.int64(s.kpe_prev), ACC_LIMIT, s, 1)
+    s.kpe_prev = kpe
     t = np.int64(s.prd_frac) + v_o
     prd_old = np.int64(s.prd)
     s.prd = wrap32(prd_old + (t >> 16))

@@ -6,8 +6,10 @@ disturbance decoupling (Figure 8).
 ``i_int += KVP * KVI * T * e``.  Anti-windup by conditional integration: the
 integrator keeps its old value when the output is at the limit and the error
 would drive it further; it is also clamped to +-i_lim on its own.
-Decoupling: ``i_dec = T_DO / K_T = a_dist / (K_T/J)_est`` in current units,
-subtracted before the limit.
+Decoupling: ``i_dec = T_DO / K_T = a_dist_f / (K_T/J)_est`` in current units,
+subtracted before the limit, where ``a_dist_f`` is ``a_dist`` through a
+first-order low-pass (``firmware.decoupling_filter_hz``, forward Euler,
+``a_dist_f += alpha (a_dist - a_dist_f)``, ``alpha = 1 - exp(-2 pi f_c T)``).
 """
 
 import numpy as np
@@ -31,14 +33,19 @@ def velocity_loop(s, p):
     int64) clamped to ``+-i_lim << 16``.  ``i_dec = gain(sat32(a_dist >> 8),
     kdec)`` (floor shift, then round half up), saturated to int32, Q15.
     ``i_cmd`` Q15 clamped to ``+-i_lim``; the integrator's contribution is
-    ``i_int >> 16`` (floor).
+    ``i_int >> 16`` (floor).  Filter: ``(a_dist - a_dist_f) >> 8`` (floor) saturated
+    to int32 (Q8 acc), times ``alpha * 2^8`` (round half up) back in Q16, added
+    to ``a_dist_f`` (int64; bounded by the a_dist range).
     """
     e = sat32((np.int64(s.v_cmd) - np.int64(s.v_o)) >> 16)
     s.v_err = e
     i_p = sat32(gain(e, p.kvp_m, p.kvp_s))
     s.i_p = i_p
     if p.decoupling != 0:
-        i_dec = sat32(gain(sat32(np.int64(s.a_dist) >> 8), p.kdec_m, p.kdec_s))
+        # first-order low-pass on T_DO (its K_P s part carries the angle noise)
+        d = sat32((np.int64(s.a_dist) - np.int64(s.a_dist_f)) >> 8)
+        s.a_dist_f = np.int64(s.a_dist_f) + gain(d, p.kdf_m, p.kdf_s)
+        i_dec = sat32(gain(sat32(np.int64(s.a_dist_f) >> 8), p.kdec_m, p.kdec_s))
     else:
         i_dec = np.int64(0)
     s.i_dec = i_dec

@@ -51,6 +51,14 @@ def run_command(path, out_dir, overrides, reference):
     sc = scn.load(path, overrides)
     model = build(sc, reference=reference == "float")
     result = simulate(model, record_regs=sc["run"]["record"], progress=progress_stream(model.n_isr))
+    bad = [k for k, v in result.trace.items() if not np.all(np.isfinite(v))]
+    if bad:
+        raise scn.ScenarioError(
+            "scenario",
+            path or "<default>",
+            f"a scenario whose simulation stays finite (trace column {bad[0]} is not): "
+            "check the plant and gain values",
+        )
     summary = summarize(result)
     with atomic_dir(out_dir) as tmp:
         if sc["run"]["record"]:

@@ -548,6 +548,18 @@ SCHEMA = (
     ),
     _f(
         "firmware",
+        "decoupling_filter_hz",
+        "float",
+        1000.0,
+        "Corner of the first-order low-pass on the observed disturbance before it is "
+        "decoupled into the current command (its K_P s part carries the angle noise).",
+        "Hz",
+        lo=0,
+        lo_open=True,
+        cross="< run.isr_hz / 2",
+    ),
+    _f(
+        "firmware",
         "dc_shift",
         "int",
         10,
@@ -636,13 +648,14 @@ SCHEMA = (
         "current_limit_a",
         "float",
         20.0,
-        "Power stage's hard current limit.",
+        "Power stage's hard current limit; also the firmware's current scale (Q15 full scale).",
         "A",
         lo=0,
         lo_open=True,
+        hi=10000,
     ),
-    _f("plant", "viscous_nms", "float", 1e-4, "Viscous friction.", "Nm s/rad", lo=0),
-    _f("plant", "coulomb_nm", "float", 0.0, "Coulomb friction.", "Nm", lo=0),
+    _f("plant", "viscous_nms", "float", 1e-4, "Viscous friction.", "Nm s/rad", lo=0, hi=100),
+    _f("plant", "coulomb_nm", "float", 0.0, "Coulomb friction.", "Nm", lo=0, hi=1000),
     _f(
         "plant",
         "load_inertia_kgm2",
@@ -651,6 +664,7 @@ SCHEMA = (
         "Load inertia behind a compliant shaft; 0 = rigid (single mass).",
         "kg m^2",
         lo=0,
+        hi=10,
     ),
     _f(
         "plant",
@@ -660,6 +674,7 @@ SCHEMA = (
         "Shaft stiffness between motor and load.",
         "Nm/rad",
         lo=0,
+        hi=1e9,
         cross="> 0 when plant.load_inertia_kgm2 > 0",
     ),
     _f(
@@ -670,6 +685,7 @@ SCHEMA = (
         "Shaft damping between motor and load.",
         "Nm s/rad",
         lo=0,
+        hi=1e6,
     ),
     _f(
         "plant",
@@ -979,11 +995,15 @@ def _cross_check(sc):
             f"<= 2 ISR periods = {_num(2 * period_us)} [us] ({isr_txt})",
         )
 
-    for section in ("command", "motion"):
-        if section in sc and not sc[section]["frequency_hz"] < isr_hz / 2:
+    for section, key in (
+        ("command", "frequency_hz"),
+        ("motion", "frequency_hz"),
+        ("firmware", "decoupling_filter_hz"),
+    ):
+        if section in sc and not sc[section][key] < isr_hz / 2:
             raise ScenarioError(
-                f"{section}.frequency_hz",
-                sc[section]["frequency_hz"],
+                f"{section}.{key}",
+                sc[section][key],
                 f"< run.isr_hz / 2 = {_num(isr_hz / 2)} [Hz] ({isr_txt})",
             )
 

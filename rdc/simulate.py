@@ -84,6 +84,7 @@ def firmware_config(sc):
         kt_over_j_est=fw["kt_over_j_est"] if fw["kt_over_j_est"] is not None else kt_over_j,
         kt_nm_per_a=pl["kt_nm_per_a"],
         decoupling=fw["decoupling"],
+        decoupling_filter_hz=fw["decoupling_filter_hz"],
         velocity_kvp=fw["velocity_kvp"],
         velocity_kvi=fw["velocity_kvi"],
         current_limit_a=fw["current_limit_a"],

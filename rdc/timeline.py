@@ -21,6 +21,11 @@ Timeline of ISR period k (T = 1/isr_hz, offsets from t_k = k T)::
   interval (disturbance sampled at the interval start); Coulomb friction (the
   nonlinear part) is re-decided on sub-steps of at most T/8 (see
   ``rdc.plant.advance``).
+* Trace rows carry the instant of the first sample of the period (in time
+  order).  With one sample per ISR that is the instant the estimate refers to;
+  with N > 1 samples the demodulated angle refers to the carrier-weighted
+  centre of the samples, so ``p_est - theta`` then shows the speed times that
+  offset (not a firmware error).
 * Prescribed motion ("dynamometer"): the rotor angle is the given profile at
   the sample instants; the plant is not integrated, the firmware sees zero
   current feedback and its command is discarded.

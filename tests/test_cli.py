@@ -1,0 +1,233 @@
+"""Tests of the ``rdc-emu`` command line (rdc.cli, rdc.run): outputs, overrides, exit codes.
+
+Most calls go through ``rdc.cli.main(argv)`` in-process (no interpreter start-up, the jitted
+kernels are already loaded); a few run ``python -m rdc.cli`` in a subprocess for the real
+exit codes.  Runs are 20-50 ms of simulated time.
+"""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from firmware_model.registers import STATE_DTYPE
+from rdc import __version__, timeline
+from rdc.cli import main
+from rdc.scenario import loads
+from rdc.simulate import build, simulate
+
+SHORT = ["--set", "run.duration_s=0.05"]
+OUTPUTS = ["plot.png", "summary.json", "trace.npz"]
+
+
+def _cli(*args, timeout=120):
+    return subprocess.run(
+        [sys.executable, "-m", "rdc.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        check=False,
+    )
+
+
+def _summary(out):
+    with open(out / "summary.json") as f:
+        return json.load(f)
+
+
+def _no_temp_dirs(parent):
+    leftovers = [n for n in os.listdir(parent) if n.startswith(".rdc-tmp-")]
+    assert leftovers == [], leftovers
+
+
+# ---- help, version ----------------------------------------------------------------------
+
+
+def test_help_and_version_exit_0():
+    r = _cli("--help")
+    assert r.returncode == 0, r.stderr
+    assert "run" in r.stdout and "usage" in r.stdout.lower()
+    r = _cli("--version")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == f"rdc-emu {__version__}"
+    r = _cli("run", "--help")
+    assert r.returncode == 0 and "--set" in r.stdout and "--reference" in r.stdout
+
+
+def test_no_command_prints_help(capsys):
+    assert main([]) == 0
+    assert "COMMAND" in capsys.readouterr().out
+
+
+# ---- a run and what it writes -----------------------------------------------------------
+
+
+def test_run_writes_trace_summary_and_plot(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["run", "--out", str(out), *SHORT]) == 0
+    assert "rdc-emu run ->" in capsys.readouterr().out
+    assert sorted(os.listdir(out)) == OUTPUTS
+    _no_temp_dirs(tmp_path)
+
+    assert (out / "plot.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+    s = _summary(out)
+    for key in ("scenario", "gains", "metrics", "isr_count", "wall_s", "realtime_factor"):
+        assert key in s, key
+    for key in ("kp", "ki", "kii", "kt_over_j", "velocity_kvp", "velocity_kvi"):
+        assert isinstance(s["gains"][key], float), key
+    assert s["isr_count"] == 800 and s["recorded"] == 800
+    assert s["wall_s"] > 0 and s["realtime_factor"] > 0
+    assert s["reference"] is None
+    assert s["scenario"]["run"]["duration_s"] == 0.05
+    assert s["scenario"]["firmware"]["rdc"] == "observer"
+    m = s["metrics"]
+    for key in (
+        "rise_time_s",
+        "overshoot_pct",
+        "settling_time_s",
+        "oscillation_cycles",
+        "err_rms",
+        "v_ripple_rms",
+        "saturation",
+        "faults",
+    ):
+        assert key in m, key
+    assert m["faults"] == []
+
+    with np.load(out / "trace.npz") as z:
+        names = set(z.files)
+        expected = set(timeline.TRACE_COLUMNS) | {"reg_" + n for n in STATE_DTYPE.names}
+        assert names == expected
+        arrays = {n: z[n] for n in names}
+    for n in names:
+        assert arrays[n].shape == (800,), n
+    for n in STATE_DTYPE.names:
+        assert arrays["reg_" + n].dtype == STATE_DTYPE[n], n
+    # The CLI's trace is the API's run of the same scenario, bit for bit.
+    ref = simulate(build(loads("", ["run.duration_s=0.05"])))
+    for n in timeline.TRACE_COLUMNS:
+        assert np.array_equal(arrays[n], ref.trace[n]), n
+    for n in STATE_DTYPE.names:
+        assert np.array_equal(arrays["reg_" + n], ref.regs[n]), n
+
+
+def test_set_overrides_take_effect_after_the_file(tmp_path):
+    """The file says observer / 1e-4 kg m^2; --set (applied after it) wins.  (2e-4 is also the
+    default inertia, so the file's 1e-4 is what makes the override visible.)"""
+    path = tmp_path / "sc.toml"
+    path.write_text('[firmware]\nrdc = "observer"\n[plant]\ninertia_kgm2 = 1e-4\n')
+    out = tmp_path / "out"
+    args = ["run", str(path), "--out", str(out), "--set", "run.duration_s=0.02"]
+    args += ["--set", "firmware.rdc=traditional", "--set", "plant.inertia_kgm2=2e-4"]
+    assert main(args) == 0
+    s = _summary(out)
+    assert s["scenario"]["firmware"]["rdc"] == "traditional"
+    assert s["scenario"]["plant"]["inertia_kgm2"] == 2e-4
+    # ... and they reached the firmware: the traditional RDC has no K_IIRD, no feed-forward.
+    assert s["gains"]["kii"] == 0.0 and s["gains"]["kt_over_j"] == 0.0
+    assert sorted(os.listdir(out)) == OUTPUTS
+
+
+def test_record_false_writes_only_the_summary(tmp_path):
+    path = tmp_path / "sc.toml"
+    path.write_text("[plant]\ninertia_kgm2 = 1e-4\n")
+    out = tmp_path / "out"
+    args = ["run", str(path), "--out", str(out), *SHORT, "--set", "run.record=false"]
+    assert main(args + ["--set", "plant.inertia_kgm2=2e-4"]) == 0
+    assert os.listdir(out) == ["summary.json"]
+    _no_temp_dirs(tmp_path)
+    s = _summary(out)
+    assert s["scenario"]["run"]["record"] is False
+    assert s["isr_count"] == 800
+    # (K_T/J)_est follows the overridden inertia: 0.5 / 2e-4 (not 0.5 / 1e-4 from the file).
+    assert s["gains"]["kt_over_j"] == pytest.approx(2500.0, rel=1e-6)
+    assert s["metrics"]["faults"] == []
+
+
+def test_reference_float_runs_the_twin(tmp_path):
+    out = tmp_path / "out"
+    assert main(["run", "--out", str(out), "--reference", "float", *SHORT]) == 0
+    assert sorted(os.listdir(out)) == OUTPUTS
+    s = _summary(out)
+    assert s["reference"] == "float"
+    assert s["metrics"]["faults"] == []
+    with np.load(out / "trace.npz") as z:
+        assert set(timeline.TRACE_COLUMNS) <= set(z.files)
+
+
+def test_rerun_replaces_the_outputs(tmp_path):
+    """A second run into the same directory replaces its files and keeps foreign ones."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    assert main(["run", "--out", str(out), "--set", "run.duration_s=0.02"]) == 0
+    assert main(["run", "--out", str(out), *SHORT, "--set", "run.record=false"]) == 0
+    assert sorted(os.listdir(out)) == ["notes.txt", *OUTPUTS]
+    assert _summary(out)["isr_count"] == 800
+    assert (out / "notes.txt").read_text() == "mine"
+
+
+# ---- bad input: exit 2, the message names key and value, nothing written ------------------
+
+BAD = [
+    # (id, arguments after "run", key in the message, value in the message)
+    ("unknown_key", ["--set", "run.durations=0.1"], "run.durations", "0.1"),
+    ("unknown_section", ["--set", "plants.inertia_kgm2=1e-4"], "plants", "inertia_kgm2"),
+    ("wrong_type", ["--set", "run.duration_s=true"], "run.duration_s", "true"),
+    ("wrong_type_int", ["--set", "run.seed=1.5"], "run.seed", "1.5"),
+    ("out_of_range", ["--set", "run.duration_s=-1"], "run.duration_s", "-1"),
+    ("bad_enum", ["--set", "firmware.rdc=observr"], "firmware.rdc", "observr"),
+    ("cross_field", ["--set", "firmware.bandwidth_hz=4000"], "firmware.bandwidth_hz", "4000"),
+    # the firmware cannot represent the gain (found by the parameter compiler, not the schema)
+    ("unrepresentable", ["--set", "firmware.kp=1e12"], "firmware.kp", "1000000000000"),
+    # the timeline rejects a command that would act before the ISR has its sample
+    ("latency", ["--set", "plant.latency_us=10"], "plant.latency_us", "10"),
+    ("malformed_set", ["--set", "runduration"], "override", "runduration"),
+    ("empty_value", ["--set", "run.duration_s="], "override", "run.duration_s="),
+    ("missing_file", ["@missing"], "file", "@missing"),
+    ("bad_toml", ["@bad"], "file", "@bad"),
+]
+
+
+def _bad_args(args, tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[run\nduration_s = 0.1\n")
+    paths = {"@missing": str(tmp_path / "no_such.toml"), "@bad": str(bad)}
+    return [paths.get(a, a) for a in args], paths
+
+
+@pytest.mark.parametrize("out_exists", [False, True], ids=["no_out_dir", "out_dir_exists"])
+@pytest.mark.parametrize("args, key, value", [b[1:] for b in BAD], ids=[b[0] for b in BAD])
+def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, args, key, value, out_exists):
+    argv, paths = _bad_args(args, tmp_path)
+    value = paths.get(value, value)
+    out = tmp_path / "out"
+    if out_exists:
+        out.mkdir()
+        (out / "summary.json").write_text("old")
+    before = sorted(os.listdir(tmp_path))
+    assert main(["run", *argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("rdc-emu: error: "), err
+    assert key in err and value in err, err
+    assert sorted(os.listdir(tmp_path)) == before  # no out dir, no temporary dir
+    if out_exists:
+        assert os.listdir(out) == ["summary.json"]
+        assert (out / "summary.json").read_text() == "old"
+
+
+def test_bad_input_subprocess_exit_code(tmp_path):
+    out = tmp_path / "out"
+    r = _cli("run", "--out", str(out), "--set", "firmware.kp=1e12")
+    assert r.returncode == 2
+    assert "firmware.kp" in r.stderr and "1000000000000" in r.stderr
+    assert not out.exists()
+    # argparse's own errors use exit code 2 as well
+    r = _cli("run", "--out", str(out), "--reference", "fixed")
+    assert r.returncode == 2 and "--reference" in r.stderr and "fixed" in r.stderr
+    assert not out.exists()
+    assert os.listdir(tmp_path) == []
