@@ -53,6 +53,8 @@ def _build_parser():
     t.add_argument("--phase-margin", type=float, required=True, metavar="DEG")
     t.add_argument("--out", default="out/tune", help="output directory (out/tune)")
     t.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    pa = sub.add_parser("paper", help="measure the paper's claims C1-C7; write a report")
+    pa.add_argument("--out", default="out/paper", help="output directory (out/paper)")
     sub.add_parser("defaults", help="print the default scenario as commented TOML")
     sub.add_parser("cordic-table", help="print the measured CORDIC accuracy per iteration count")
     return p
@@ -92,6 +94,10 @@ def main(argv=None):
             return tune_command(
                 args.scenario, args.phase_margin, args.out, args.set, progress=_stream()
             )
+        if args.command == "paper":
+            from rdc.paper import run_paper
+
+            return run_paper(args.out)
         if args.command == "defaults":
             from rdc.scenario import DEFAULT_SCENARIO_TEXT
 

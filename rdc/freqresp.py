@@ -106,6 +106,16 @@ def measure(sc, response, freqs, amplitude=None, settle_s=0.02, progress=None):
     if response not in RESPONSES:
         raise scn.ScenarioError("--response", response, f"one of {', '.join(RESPONSES)}")
     amp = DEFAULT_AMPLITUDE[response] if amplitude is None else amplitude
+    if amplitude is None and response == "stiffness":
+        # The load torque must move the rotor by more than the angle resolution at high
+        # frequency (0.01 rad of T_D / (J w^2)), but not saturate the current at low
+        # frequency (a quarter of the firmware's limit in torque).
+        pl = sc["plant"]
+        j = pl["inertia_kgm2"] + pl["load_inertia_kgm2"]
+        t_max = 0.25 * pl["kt_nm_per_a"] * sc["firmware"]["current_limit_a"]
+        amps = [min(t_max, max(amp, 0.01 * j * (2 * math.pi * f) ** 2)) for f in freqs]
+    else:
+        amps = None
     if amplitude is None and response.startswith("velocity"):
         # Keep the current well inside its limit: |i| <= KVP |S| |v_cmd| with a sensitivity
         # peak |S| <= 2, at most a quarter of the limit, so the loop stays linear.
@@ -123,7 +133,8 @@ def measure(sc, response, freqs, amplitude=None, settle_s=0.02, progress=None):
     for i, f in enumerate(freqs):
         settle, window = _dwell_times(f, settle_s)
         s = {k: dict(v) for k, v in base.items()}
-        for sec, key, val in _overrides_for(response, float(f), amp):
+        a_f = amps[i] if amps is not None else amp
+        for sec, key, val in _overrides_for(response, float(f), a_f):
             s[sec][key] = val
         s["run"]["duration_s"] = settle + window
         s["run"]["decimate"] = 1
