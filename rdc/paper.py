@@ -9,7 +9,7 @@ The representative servo (the default scenario, ``rdc-emu defaults``): a motor o
 power stage, 16 kHz ISR, 1-speed resolver at 8 kHz excitation, 12-bit ADC, RDC
 bandwidth 600 Hz (the industry default, brief section 7), velocity loop
 KVP = 0.25 A s/rad, KVI = 100 1/s (crossover about 100 Hz).  Claims that need
-other settings say so in ``SCENARIOS`` below.
+other settings list their overrides in ``SCENARIOS`` (the report's Scenarios section).
 """
 
 import math
@@ -466,10 +466,21 @@ def report_markdown(results, wall):
         out += [f"## {r['id']}", "", r["claim"] + ".", "", r["detail"] + ".", ""]
         for fig in r["figures"]:
             out += [f"![{r['id']}]({fig})", ""]
+    out += ["## Sensor paths", "", "![sensor paths](sensor_bode.png)", ""]
+    out += ["## Scenarios", "", "Overrides on the default scenario, per experiment:", ""]
+    out += [f"* `{k}`: " + ", ".join(f"`{o}`" for o in v) for k, v in SCENARIOS.items()]
     out += [
-        "## Sensor paths",
         "",
-        "![sensor paths](sensor_bode.png)",
+        "## Notes for the drive engineer",
+        "",
+        "* C3: the observer's crossover here is limited only by the 2 kHz current loop "
+        "and the one-period computation delay, because the emulated drive has no "
+        "velocity-loop filter, no mechanical resonance and runs its velocity loop at the "
+        "full 16 kHz; the paper's drive reached almost 200 Hz.  The traditional RDC's "
+        "crossover at the same phase margin is what its lag allows.",
+        "* C7: the observed disturbance is the whole compensator output "
+        "(K_P s + K_I + K_II/s) e; its K_P s part carries the angle noise, so the "
+        "decoupling path filters it (`firmware.decoupling_filter_hz`, 1 kHz).",
         "",
         f"Total run time {wall:.1f} s.",
     ]
