@@ -53,6 +53,14 @@ def _build_parser():
     t.add_argument("--phase-margin", type=float, required=True, metavar="DEG")
     t.add_argument("--out", default="out/tune", help="output directory (out/tune)")
     t.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    v = sub.add_parser(
+        "vectors",
+        help="golden vectors: a closed-loop run's firmware inputs "
+        "and every register after every ISR, for replay against a C build",
+    )
+    v.add_argument("scenario", nargs="?", help="scenario TOML file (default: built-in)")
+    v.add_argument("--out", default="out/vectors", help="output directory (out/vectors)")
+    v.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
     pa = sub.add_parser("paper", help="measure the paper's claims C1-C7; write a report")
     pa.add_argument("--out", default="out/paper", help="output directory (out/paper)")
     sub.add_parser("defaults", help="print the default scenario as commented TOML")
@@ -94,6 +102,10 @@ def main(argv=None):
             return tune_command(
                 args.scenario, args.phase_margin, args.out, args.set, progress=_stream()
             )
+        if args.command == "vectors":
+            from rdc.vectors import vectors_command
+
+            return vectors_command(args.scenario, args.out, args.set)
         if args.command == "paper":
             from rdc.paper import run_paper
 

@@ -221,8 +221,12 @@ def _progress(done, total, t0, stream):
     stream.flush()
 
 
-def simulate(model, record_regs=True, progress=None):
-    """Run the model; returns a Result.  ``progress``: a stream for a progress bar, or None."""
+def simulate(model, record_regs=True, progress=None, record_inputs=False):
+    """Run the model; returns a Result.  ``progress``: a stream for a progress bar, or None.
+
+    ``record_inputs``: also keep the firmware's inputs of every ISR (ADC codes, current
+    feedback, velocity command) in ``Result.extra["inputs"]`` for golden vectors.
+    """
     sc = model.scenario
     run = sc["run"]
     n = model.n_isr
@@ -275,6 +279,9 @@ def simulate(model, record_regs=True, progress=None):
         ]
     )
     dist = np.array([WAVES[di["kind"]], di["amplitude_nm"], di["frequency_hz"], di["start_s"]])
+    n_in = n if record_inputs else 0
+    inputs = np.zeros((n_in, 2), np.int64)
+    inputs_adc = np.zeros((n_in, 2, cfg.samples_per_isr), np.int32)
     rng = np.random.default_rng(run["seed"])
     n_s = cfg.samples_per_isr
     sigma = float(model.resolver["noise_v_rms"])
@@ -322,13 +329,28 @@ def simulate(model, record_regs=True, progress=None):
             ref_regs,
             dec,
             record_regs,
+            inputs,
+            inputs_adc,
         )
         done += m
         _progress(done, n, t0, progress)
     wall = time.perf_counter() - t0
+    extra = {}
+    if record_inputs:
+        extra["inputs"] = {
+            "adc_sin": inputs_adc[:, 0, :],
+            "adc_cos": inputs_adc[:, 1, :],
+            "i_fb": inputs[:, 0],
+            "v_cmd": inputs[:, 1],
+        }
     cols = {name: trace[:, i].copy() for i, name in enumerate(tl.TRACE_COLUMNS)}
     return Result(
-        model, cols, ref_regs if model.reference else regs, ref_s if model.reference else fw, wall
+        model,
+        cols,
+        ref_regs if model.reference else regs,
+        ref_s if model.reference else fw,
+        wall,
+        extra,
     )
 
 

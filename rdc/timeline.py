@@ -183,6 +183,8 @@ def closed_loop_kernel(
     ref_regs,
     decimate,
     record_regs,
+    inputs,
+    inputs_adc,
 ):
     """Advance the closed loop by ``n`` ISRs starting at ISR index ``k0``.
 
@@ -194,6 +196,9 @@ def closed_loop_kernel(
     ``dist`` = (kind, amplitude, freq, start); ``sc`` = register scales
     (angle_mech, vel, acc, cur, td, angle_elec, delay periods d).  Writes a
     row of ``trace`` (and of ``regs`` / ``ref_regs``) every ``decimate`` ISRs.
+    ``inputs`` (int64, (n_isr, 2): i_fb, v_cmd) and ``inputs_adc`` (int32, (n_isr, 2, N):
+    SIN and COS codes) record the firmware's inputs of every ISR when they are not
+    empty (golden vectors).
     """
     T = 1.0 / isr_hz
     n_s = fwp.n_samples
@@ -275,6 +280,8 @@ def closed_loop_kernel(
                         ref_regs,
                         decimate,
                         record_regs,
+                        inputs,
+                        inputs_adc,
                     )
             elif not dyno:
                 # the command of ISR k - d takes effect
@@ -306,6 +313,8 @@ def _run_isr(
     ref_regs,
     decimate,
     record_regs,
+    inputs,
+    inputs_adc,
 ):
     """One ISR (fixed point or float twin) and its trace row."""
     v_cmd_si = wave(int(cmd[0]), t_ev, cmd[1], cmd[2], cmd[3], duration_s, cmd[4])
@@ -317,6 +326,12 @@ def _run_isr(
         v_cmd_si = 0.0
     rec = (k % decimate) == 0
     row = k // decimate
+    if inputs.shape[0] > 0:
+        inputs[k, 0] = i_fb
+        inputs[k, 1] = vq
+        for j in range(adc_s.shape[0]):
+            inputs_adc[k, 0, j] = adc_s[j]
+            inputs_adc[k, 1, j] = adc_c[j]
     p_before = aux[A_PMECH_UNWRAP]
     if use_float:
         pm_old = ref_s.p_mech

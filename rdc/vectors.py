@@ -254,3 +254,27 @@ def read_vectors(out_dir):
         "trace": d["trace"],
         "meta": meta,
     }
+
+
+def vectors_command(path, out_dir, overrides):
+    """``rdc-emu vectors``: run the scenario closed loop (fixed point), record the firmware's
+    inputs and registers of every ISR, and write the vector set to ``out_dir``."""
+    from rdc import scenario as scn
+    from rdc.simulate import build, progress_stream, simulate
+
+    sc = scn.load(path, overrides)
+    sc["run"]["decimate"] = 1  # every ISR is a vector
+    model = build(sc)
+    res = simulate(
+        model, record_regs=True, progress=progress_stream(model.n_isr), record_inputs=True
+    )
+    ins = res.extra["inputs"]
+    write_vectors(
+        out_dir, model.compiled, ins["adc_sin"], ins["adc_cos"], ins["i_fb"], ins["v_cmd"], res.regs
+    )
+    print(
+        f"rdc-emu vectors -> {out_dir}/  ({model.n_isr} ISRs, "
+        f"{len(STATE_DTYPE.names)} registers each)"
+    )
+    print(f"  replay against the C twin:  make replay && build/replay {out_dir}")
+    return 0

@@ -1,0 +1,41 @@
+"""``rdc-emu vectors``: a closed-loop run's firmware inputs and registers, replayable."""
+
+import numpy as np
+
+from firmware_model.runner import run_firmware
+from rdc import scenario as scn
+from rdc.cli import main
+from rdc.simulate import build
+from rdc.vectors import read_vectors
+
+
+def test_vectors_replay_through_the_numba_runner(tmp_path):
+    out = tmp_path / "vec"
+    sets = [
+        "run.duration_s=0.02",
+        "firmware.rdc=observer",
+        "disturbance.kind=step",
+        "disturbance.amplitude_nm=0.2",
+        "disturbance.start_s=0.01",
+    ]
+    args = ["vectors", "--out", str(out)]
+    for s in sets:
+        args += ["--set", s]
+    assert main(args) == 0
+    v = read_vectors(str(out))
+    assert v["trace"].shape[0] == 320
+    # the recorded inputs, replayed through the firmware alone, give every register
+    # of the closed-loop run bit for bit
+    c = build(scn.load(None, sets)).compiled
+    tr, _ = run_firmware(c, v["adc_sin"], v["adc_cos"], v["i_fb"], v["v_cmd"])
+    for name in tr.dtype.names:
+        assert np.array_equal(tr[name], v["trace"][name]), name
+    # the closed loop did something: current and disturbance estimate moved
+    assert np.any(v["trace"]["i_cmd"] != 0) and np.any(v["trace"]["a_dist"] != 0)
+
+
+def test_vectors_bad_input_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "vec"
+    assert main(["vectors", "--out", str(out), "--set", "firmware.rdc=fast"]) == 2
+    assert "firmware.rdc" in capsys.readouterr().err
+    assert not out.exists()
