@@ -304,6 +304,17 @@ def _record_array(rec, dtype, what):
     return a
 
 
+# Where fw_check_params allows less than the register map's range (c/runner.h).
+_PARAM_ALLOWED = {
+    "log2_n": "0..4 with n_samples = 2^log2_n",
+    "kdf_m": "0..2^(8 + kdf_s): filter alpha = kdf_m / 2^(8 + kdf_s) in 0..1",
+    **{
+        f"{g}_m": "-(2^31 - 1)..2^31 - 1"
+        for g in ("kx", "kp", "ki", "kii", "kff", "kvp", "kvi", "kdec")
+    },
+}
+
+
 def _field_at(dtype, offset):
     """The name of the field of ``dtype`` at byte ``offset`` (fw_check_* report offsets)."""
     for name in dtype.names:
@@ -364,7 +375,7 @@ def run_c(compiled, adc_sin, adc_cos, i_fb, v_cmd, state=None, opt="O2", record=
     bad = lib.fw_check_params(params.ctypes.data)
     if bad:
         name = _field_at(PARAM_DTYPE, bad - 1)
-        allowed = dict((f[0], f[4]) for f in PARAM_FIELDS).get(name, "?")
+        allowed = _PARAM_ALLOWED.get(name) or dict((f[0], f[4]) for f in PARAM_FIELDS)[name]
         raise ValueError(
             f"compiled.params.{name} = {params[0][name]}: outside the range the firmware "
             f"supports ({allowed})"
