@@ -75,6 +75,8 @@ def quantize_gain(g, field, value, per_unit, unit):
     if not math.isfinite(g):
         raise GainError(field, value, allowed)
     if g == 0.0:
+        if value:  # a nonzero setting whose integer-unit gain underflowed to 0.0
+            raise GainError(field, value, allowed)
         return 0, 0, 0.0
     mag = abs(g)
     if mag > MANTISSA_MAX:

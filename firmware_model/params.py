@@ -201,7 +201,12 @@ def tracking_poles(kp, ki, kii, isr_hz):
 
 def _placed(wn, cfg):
     kp, ki = 2.0 * wn, wn * wn
-    kii = cfg.kii_fraction * wn * ki if cfg.rdc == "observer" else 0.0
+    if cfg.rdc != "observer":
+        kii = 0.0
+    elif cfg.kii is not None:
+        kii = cfg.kii
+    else:
+        kii = cfg.kii_fraction * wn * ki
     return kp, ki, kii
 
 
@@ -289,7 +294,12 @@ def compile_params(cfg):
         cfg.cordic_iterations,
         "1..30",
     )
-    _need(1 <= pp <= 32, "firmware.pole_pairs", pp, "1..32")
+    _need(
+        isinstance(pp, (int, np.integer)) and not isinstance(pp, bool) and 1 <= pp <= 32,
+        "firmware.pole_pairs",
+        pp,
+        "an integer 1..32",
+    )
     _need(8 <= cfg.adc_bits <= 16, "adc.bits", cfg.adc_bits, "8..16")
     n = cfg.samples_per_isr
     _need(n in (1, 2, 4, 8, 16), "adc.samples_per_isr", n, "one of 1, 2, 4, 8, 16")
@@ -300,6 +310,13 @@ def compile_params(cfg):
         "resolver.excitation_hz",
         cfg.excitation_hz,
         f"isr_hz / excitation_hz must be an integer 1..{R.MAX_PHASES}",
+    )
+    _need(
+        not (m_ph == 1 and n == 2),
+        "adc.samples_per_isr",
+        n,
+        "1, 4, 8 or 16 when isr_hz == excitation_hz (two samples a whole carrier period apart "
+        "are not an orthogonal set: sum sin^2 depends on the phase)",
     )
     _need(
         m_ph <= 2,
@@ -332,6 +349,24 @@ def compile_params(cfg):
     p["decoupling"] = int(bool(cfg.decoupling))
 
     kp, ki, kii = derived_gains(cfg)
+    # A per-ISR proportional gain K_P T >= 2 cannot give a stable loop; bounding it also
+    # bounds K_P e below 2^48 (vel Q16), so the T_DO difference stays far inside int64.
+    _need(
+        kp / cfg.isr_hz < 2.0,
+        "firmware.kp",
+        kp,
+        f"< 2 * isr_hz = {2 * cfg.isr_hz:g} [1/s] (K_P T below 2)",
+    )
+    poles = tracking_poles(kp, ki, kii if cfg.rdc == "observer" else 0.0, cfg.isr_hz)
+    if not np.all(np.abs(poles) < 1.0):
+        field = "firmware.kii" if cfg.kii is not None else "firmware.ki"
+        raise GainError(
+            field,
+            kii if cfg.kii is not None else ki,
+            f"gains K_P = {kp:.4g}, K_I = {ki:.4g}, K_II = {kii:.4g} that give a "
+            f"stable tracking loop at isr_hz = {cfg.isr_hz:g} (largest pole "
+            f"|z| = {np.abs(poles).max():.4f})",
+        )
     angle_per_rad = 2.0**32 / TWO_PI
     # (register, setting name, SI value, integer-units per SI unit, unit)
     specs = [
@@ -380,7 +415,11 @@ def compile_params(cfg):
     per = 2.0**-8 / angle_per_rad * cfg.isr_hz**2 / pp * 2.0**15 / ifs
     g = per / cfg.kt_over_j_est if cfg.decoupling else 0.0
     m, s, gq = quantize_gain(
-        g, "firmware.kt_over_j_est", cfg.kt_over_j_est, per, "(as 1/value) [rad/s^2/A]"
+        g,
+        "firmware.kt_over_j_est",
+        cfg.kt_over_j_est if cfg.decoupling else 0.0,
+        per,
+        "(as 1/value) [rad/s^2/A]",
     )
     p["kdec_m"], p["kdec_s"] = m, s
     ideal["kdec"] = g
@@ -395,7 +434,7 @@ def compile_params(cfg):
     m, s, gq = quantize_gain(
         g,
         "firmware.decoupling_filter_hz",
-        cfg.decoupling_filter_hz,
+        cfg.decoupling_filter_hz if cfg.decoupling else 0.0,
         g / cfg.decoupling_filter_hz if g else 1.0,
         "[Hz]",
     )
@@ -404,7 +443,7 @@ def compile_params(cfg):
 
     i_lim = round(cfg.current_limit_a / ifs * 2**15)
     _need(
-        1 <= i_lim <= 32767,
+        1 <= i_lim <= 32768,  # the full scale itself is allowed and held at 32767
         "firmware.current_limit_a",
         cfg.current_limit_a,
         f"{ifs / 2**15:.3g}..{ifs:.3g} A",

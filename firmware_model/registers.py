@@ -78,7 +78,7 @@ STATE_FIELDS = [
     ("v_int", np.int64, "Q16", "vel", "+-2^46", "first integrator (V_int; V_RD - K_P e)"),
     ("v_o", np.int64, "Q16", "vel", "+-2^46", "velocity estimate V_RD / V_O (elec)"),
     ("a_int", np.int64, "Q16", "acc", "+-2^46", "K_IIRD integrator (observer only)"),
-    ("kpe_prev", np.int64, "Q16", "vel", "+-2^47", "K_P e of the previous ISR (for T_DO)"),
+    ("kpe_prev", np.int64, "Q16", "vel", "+-2^48", "K_P e of the previous ISR (for T_DO)"),
     ("a_dist", np.int64, "Q16", "acc", "+-2^46", "compensator output = T_DO / J_est (elec)"),
     ("a_dist_f", np.int64, "Q16", "acc", "+-2^46", "a_dist low-pass filtered for decoupling"),
     ("a_ff", np.int64, "Q16", "acc", "+-2^46", "feed-forward (K_T/J)_est * I_F (elec)"),

@@ -60,6 +60,11 @@ def run_firmware(compiled, adc_sin, adc_cos, i_fb, v_cmd, state=None, record=Tru
         )
     if state is None:
         state = new_state()
+    elif not 0 <= int(state["phase"]) < int(compiled.params["n_phases"]):
+        raise ValueError(
+            f"run_firmware: state.phase = {int(state['phase'])}: must be in "
+            f"0..{int(compiled.params['n_phases']) - 1} (the carrier phase index)"
+        )
     if record:
         out = np.zeros(n, STATE_DTYPE)
         _run_kernel(state, compiled.params, adc_sin, adc_cos, i_fb, v_cmd, compiled.tables, out)

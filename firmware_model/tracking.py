@@ -130,7 +130,8 @@ def rdc_update(s, p):
     --------------------
     ``err`` int32 angle LSB; gains via ``gain`` (round half up, int64).
     ``kpe_prev`` (``K_P e`` of the previous ISR) vel Q16; ``a_dist = a_pi + kpe -
-    kpe_prev`` (difference exact in int64, below 2^48).
+    kpe_prev`` (``|K_P e| < 2^48`` since the compiler keeps K_P T below 2,
+    so the difference is exact in int64).
     ``a_int``, ``a_dist``, ``a_ff``, ``a_o``: acc Q16 (int64) clamped to
     +-ACC_LIMIT (2^46); ``v_int``, ``v_o``: vel Q16 clamped to +-VEL_LIMIT
     (2^46); clamps are counted in ``sat_acc`` / ``sat_vel``.  Position:

@@ -190,7 +190,8 @@ def make_config(**kw):
 def configs(draw):
     n_samp = draw(st.sampled_from([1, 2, 4, 8]))
     isr_hz = draw(st.sampled_from([8000.0, 10000.0, 16000.0, 20000.0]))
-    ratio = draw(st.sampled_from([1, 2, 2]))  # the compiler allows isr/1 and isr/2
+    # the compiler allows isr/1 and isr/2, and isr/1 not with 2 samples per ISR
+    ratio = draw(st.sampled_from([2, 2] if n_samp == 2 else [1, 2, 2]))
     T_us = 1e6 / isr_hz
     return make_config(
         isr_hz=isr_hz,
@@ -314,7 +315,7 @@ def test_every_mode(rdc, angle, iters, error, n_samp):
         cordic_iterations=iters,
         error=error,
         samples_per_isr=n_samp,
-        excitation_hz=16000.0 if (n_samp > 1 and i % 2) else 8000.0,
+        excitation_hz=16000.0 if (n_samp > 2 and i % 2) else 8000.0,
         dc_offset_removal=bool(i % 3),
         decoupling=bool((i // 2) % 2),
         pole_pairs=1 + i % 8,
@@ -393,24 +394,25 @@ def test_faults_and_saturations_are_reached(rdc):
 
 
 def test_velocity_and_acc_clamps_are_reached():
-    """Drive the velocity / acceleration registers into their +-2^46 clamps (explicit, absurdly
-    large gains -- the parameter compiler accepts them -- and wild inputs) and compare.  With
-    K_P T 2^16 close to 2^31 the K_P e products come close to 2^62 (the int64 wrap of
-    ``a_pi + kpe - kpe_prev`` itself is tested in test_a_dist_int64_wrap_matches_numba)."""
+    """Drive the velocity / acceleration registers into their +-2^46 clamps (absurdly large
+    gain registers -- written directly, since the parameter compiler refuses unstable gains --
+    and wild inputs) and compare.  With a K_P register gain close to 2^31 the K_P e products
+    come close to 2^62 (the int64 wrap of ``a_pi + kpe - kpe_prev`` itself is tested in
+    test_a_dist_int64_wrap_matches_numba)."""
     isr_hz = 8000.0
-    kp_max = (2**31 - 1) / (2**16 / isr_hz)  # K_P with the largest register gain
+    # (kp_m, kp_s, ki_m, ki_s, kii_m, kii_s): register gains of about 2^16, 2^31.
+    regs = (
+        (1638400000, 14, 2**31 - 1, 20, 2**31 - 1, 24),
+        (2**31 - 1, 0, 2**31 - 1, 8, 2**31 - 1, 12),
+    )
     for rdc in ("traditional", "observer"):
-        for kp, ki, kii in ((2e5, 1e10, 1e13), (0.999 * kp_max, 1e12, 1e15)):
-            cfg = make_config(
-                rdc=rdc,
-                isr_hz=isr_hz,
-                excitation_hz=4000.0,
-                kp=kp,
-                ki=ki,
-                kii=kii,
-                decoupling=True,
-            )
+        for kp_m, kp_s, ki_m, ki_s, kii_m, kii_s in regs:
+            cfg = make_config(rdc=rdc, isr_hz=isr_hz, excitation_hz=4000.0, decoupling=True)
             compiled = P.compile_params(cfg)
+            p = compiled.params
+            p["kp_m"], p["kp_s"], p["ki_m"], p["ki_s"] = kp_m, kp_s, ki_m, ki_s
+            if rdc == "observer":
+                p["kii_m"], p["kii_s"] = kii_m, kii_s
             inputs = synth_inputs(
                 cfg, 3000, np.random.default_rng(11), ["wild_codes", "jumps", "fast_fwd"]
             )

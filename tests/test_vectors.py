@@ -30,7 +30,7 @@ VECTOR_CONFIGS = [
         "rdc": "observer",
         "angle": "cmsis_q15",
         "error": "cross",
-        "samples_per_isr": 2,
+        "samples_per_isr": 4,
         "excitation_hz": 16000.0,
         "dc_offset_removal": True,
         "decoupling": True,

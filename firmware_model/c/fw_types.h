@@ -70,7 +70,7 @@ typedef struct {
     int64_t v_int; /* Q16 vel, +-2^46: first integrator (V_int; V_RD - K_P e) */
     int64_t v_o; /* Q16 vel, +-2^46: velocity estimate V_RD / V_O (elec) */
     int64_t a_int; /* Q16 acc, +-2^46: K_IIRD integrator (observer only) */
-    int64_t kpe_prev; /* Q16 vel, +-2^47: K_P e of the previous ISR (for T_DO) */
+    int64_t kpe_prev; /* Q16 vel, +-2^48: K_P e of the previous ISR (for T_DO) */
     int64_t a_dist; /* Q16 acc, +-2^46: compensator output = T_DO / J_est (elec) */
     int64_t a_dist_f; /* Q16 acc, +-2^46: a_dist low-pass filtered for decoupling */
     int64_t a_ff; /* Q16 acc, +-2^46: feed-forward (K_T/J)_est * I_F (elec) */
