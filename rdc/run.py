@@ -43,6 +43,7 @@ def summarize(result):
         "reference": "float" if m.reference else None,
         "latency_s": m.schedule["latency_s"],
         "wall_s": result.wall_s,
+        "compile_s": result.extra.get("compile_s"),
         "realtime_factor": sim_s / result.wall_s if result.wall_s > 0 else None,
     }
 
@@ -91,7 +92,7 @@ def _print_table(s, out_dir):
     g = s["gains"]
     rows = [
         ("ISRs", _fmt(s["isr_count"])),
-        ("wall time", _fmt(s["wall_s"], " s")),
+        ("wall time", _fmt(s["wall_s"], " s") + f"  (+ {s['compile_s']:.2f} s compile/cache load)"),
         ("real-time factor", _fmt(s["realtime_factor"], "x")),
         ("K_PRD / K_IRD / K_IIRD", f"{g['kp']:.5g} 1/s, {g['ki']:.5g} 1/s^2, {g['kii']:.5g} 1/s^3"),
         ("rise time", _fmt(m.get("rise_time_s"), " s")),

@@ -285,16 +285,10 @@ def simulate(model, record_regs=True, progress=None, record_inputs=False):
     rng = np.random.default_rng(run["seed"])
     n_s = cfg.samples_per_isr
     sigma = float(model.resolver["noise_v_rms"])
-    t0 = time.perf_counter()
-    done = 0
-    while done < n:
-        m = min(CHUNK, n - done)
-        if sigma > 0:
-            noise = rng.standard_normal((m, n_s, 2)) * sigma
-        else:
-            noise = np.zeros((m, n_s, 2))
+
+    def step(k0, m, noise):
         tl.closed_loop_kernel(
-            done,
+            k0,
             m,
             fw,
             c.params,
@@ -332,10 +326,24 @@ def simulate(model, record_regs=True, progress=None, record_inputs=False):
             inputs,
             inputs_adc,
         )
+
+    # Compile (or load from the cache) outside the timing: a call that runs no ISR.
+    tc = time.perf_counter()
+    step(0, 0, np.zeros((0, n_s, 2)))
+    compile_s = time.perf_counter() - tc
+    t0 = time.perf_counter()
+    done = 0
+    while done < n:
+        m = min(CHUNK, n - done)
+        if sigma > 0:
+            noise = rng.standard_normal((m, n_s, 2)) * sigma
+        else:
+            noise = np.zeros((m, n_s, 2))
+        step(done, m, noise)
         done += m
         _progress(done, n, t0, progress)
     wall = time.perf_counter() - t0
-    extra = {}
+    extra = {"compile_s": compile_s}
     if record_inputs:
         extra["inputs"] = {
             "adc_sin": inputs_adc[:, 0, :],
