@@ -79,6 +79,8 @@ def quantize_gain(g, field, value, per_unit, unit):
             raise GainError(field, value, allowed)
         return 0, 0, 0.0
     mag = abs(g)
+    if mag < MANTISSA_MIN * 2.0**-SHIFT_MAX:  # also keeps log2 below finite for subnormals
+        raise GainError(field, value, allowed)
     if mag > MANTISSA_MAX:
         raise GainError(field, value, allowed)
     s = min(SHIFT_MAX, math.floor(math.log2(MANTISSA_MAX / mag)))

@@ -199,6 +199,17 @@ def tracking_poles(kp, ki, kii, isr_hz):
     return np.roots(poly)
 
 
+def _third_gain_setting(cfg):
+    """(field, value) of the setting that gives K_IIRD, or (None, None) if it is off."""
+    if cfg.rdc != "observer":
+        return None, None
+    if cfg.kii is not None:
+        return ("firmware.kii", cfg.kii) if cfg.kii else (None, None)
+    if cfg.kii_fraction:
+        return "firmware.kii_fraction", cfg.kii_fraction
+    return None, None
+
+
 def _placed(wn, cfg):
     kp, ki = 2.0 * wn, wn * wn
     if cfg.rdc != "observer":
@@ -236,6 +247,15 @@ def derived_gains(cfg):
         ok = np.all(np.abs(tracking_poles(kp, ki, kii, cfg.isr_hz)) < 1.0)
         h = abs(tracking_response([cfg.bandwidth_hz], kp, ki, kii, cfg.isr_hz)[0])
         if not ok or abs(h - target) > 1e-6:
+            field, value = _third_gain_setting(cfg)
+            if kii and field is not None:
+                # the placement without the third gain would work: K_II is the culprit
+                raise GainError(
+                    field,
+                    value,
+                    "a K_IIRD that leaves the third pole inside the unit circle (too small "
+                    "a K_IIRD puts it on z = 1 within float precision; use 0 to switch it off)",
+                )
             raise GainError(
                 "firmware.bandwidth_hz",
                 cfg.bandwidth_hz,
@@ -348,6 +368,15 @@ def compile_params(cfg):
     p["pole_pairs"] = pp
     p["decoupling"] = int(bool(cfg.decoupling))
 
+    _need(cfg.feedforward >= 0, "firmware.feedforward", cfg.feedforward, ">= 0")
+    _need(
+        cfg.amp_nominal > 0,
+        "firmware.amp_nominal",
+        cfg.amp_nominal,
+        "> 0 (fraction of ADC full scale)",
+    )
+    _need(cfg.velocity_kvi >= 0, "firmware.velocity_kvi", cfg.velocity_kvi, ">= 0 [1/s]")
+    _need(cfg.velocity_kvp > 0, "firmware.velocity_kvp", cfg.velocity_kvp, "> 0 [A s/rad]")
     kp, ki, kii = derived_gains(cfg)
     # A per-ISR proportional gain K_P T >= 2 cannot give a stable loop; bounding it also
     # bounds K_P e below 2^48 (vel Q16), so the T_DO difference stays far inside int64.
@@ -359,10 +388,15 @@ def compile_params(cfg):
     )
     poles = tracking_poles(kp, ki, kii if cfg.rdc == "observer" else 0.0, cfg.isr_hz)
     if not np.all(np.abs(poles) < 1.0):
-        field = "firmware.kii" if cfg.kii is not None else "firmware.ki"
+        # name a setting the user gave: the explicit gain, else the bandwidth
+        field, value = "firmware.bandwidth_hz", cfg.bandwidth_hz
+        for name in ("kii", "ki", "kp"):
+            if getattr(cfg, name) is not None:
+                field, value = f"firmware.{name}", getattr(cfg, name)
+                break
         raise GainError(
             field,
-            kii if cfg.kii is not None else ki,
+            value,
             f"gains K_P = {kp:.4g}, K_I = {ki:.4g}, K_II = {kii:.4g} that give a "
             f"stable tracking loop at isr_hz = {cfg.isr_hz:g} (largest pole "
             f"|z| = {np.abs(poles).max():.4f})",
