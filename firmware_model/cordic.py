@@ -152,16 +152,6 @@ def _check_iterations(iterations):
     return n
 
 
-def _check_int32(name, v):
-    try:
-        iv = int(v)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be an integer in the int32 range, got {v!r}") from None
-    if iv != v or not -(2**31) <= iv <= 2**31 - 1:
-        raise ValueError(f"{name} must be an integer in [-2^31, 2^31 - 1], got {v!r}")
-    return iv
-
-
 @njit(cache=True)
 def _atan2_cordic_kernel(y, x, iterations, atan_table):
     """CORDIC vectoring ``atan2(y, x)`` and magnitude (the jitted kernel).
@@ -239,6 +229,7 @@ def _atan2_cordic_kernel(y, x, iterations, atan_table):
     return wrap32(z), x
 
 
+@njit(cache=True)
 def atan2_cordic(y, x, iterations=MAX_ITERATIONS):
     """Binary-angle ``atan2(y, x)`` and CORDIC magnitude by CORDIC vectoring.
 
@@ -272,8 +263,16 @@ def atan2_cordic(y, x, iterations=MAX_ITERATIONS):
     33 bits unsigned, int64), int64 internals, floor shifts, rounded table,
     magnitude de-normalisation rounds half up; wraps (angle), never saturates.
     """
-    n = _check_iterations(iterations)
-    return _atan2_cordic_kernel(_check_int32("y", y), _check_int32("x", x), n, ATAN_TABLE)
+    n = np.int64(iterations)
+    if n != iterations or n < 1 or n > MAX_ITERATIONS:
+        raise ValueError("atan2_cordic: iterations must be an integer in 1..30, got", iterations)
+    yy = np.int64(y)
+    if yy != y or yy < -(2**31) or yy > 2**31 - 1:
+        raise ValueError("atan2_cordic: y must be an integer in the int32 range, got", y)
+    xx = np.int64(x)
+    if xx != x or xx < -(2**31) or xx > 2**31 - 1:
+        raise ValueError("atan2_cordic: x must be an integer in the int32 range, got", x)
+    return _atan2_cordic_kernel(yy, xx, n, ATAN_TABLE)
 
 
 def cordic_gain(iterations):

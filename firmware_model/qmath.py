@@ -14,12 +14,15 @@ Conventions for every function in this module
 * Rounding rules are in the name: ``mul_*`` floor (arithmetic right shift),
   ``rmul_*`` round half up, ``shr_round`` round half up.
 
-Which multiply the firmware uses where: gains and filter coefficients use
-``rmul_q31`` (rounded, saturated: the product's rounding error is unbiased to
-half an LSB); ``mul_q31`` and ``mul_q15`` exist to be bit-exact with the
-CMSIS-DSP vector kernels ``arm_mult_q31`` / ``arm_mult_q15`` for firmware that
-calls those.  The cross-product error detector uses ``mul_q31`` -- see
-``firmware_model.tracking``.
+Which multiply the firmware uses where: every loop gain goes through
+``firmware_model.gains.gain`` (an int32 mantissa and a right shift, rounded
+half up: the rounding error is at most half an output LSB); the signal
+products -- ``sin^2 + cos^2`` of the amplitude monitor and the cross-product
+error detector ``sin(P_RES)cos(P_RD) - cos(P_RES)sin(P_RD)`` -- use
+``mul_q31`` (floor, bit-exact with CMSIS-DSP ``arm_mult_q31``) and the
+saturating ``add_q31`` / ``sub_q31``.  ``rmul_q31`` and ``mul_q15`` are
+provided (and proven) for firmware variants and users' own code; the ISR does
+not call them.
 """
 
 import math
