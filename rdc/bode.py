@@ -35,13 +35,24 @@ def analytic_overlays(sc, response, f):
     if response == "sensor-position":
         kii = g["kii"] if sc["firmware"]["rdc"] == "observer" else 0.0
         name = "equation (1)" if not kii else "third-order observer form"
+        h1 = fr.eq1_response(f, g["kp"], g["ki"], kii)
+        out.append((f"{name}, continuous (python-control)", h1))
+        tau = fr.eq1_delay_s(g["kp"], g["ki"], isr)
         out.append(
-            (f"{name}, continuous (python-control)", fr.eq1_response(f, g["kp"], g["ki"], kii))
+            (f"{name} with the timing delay {tau * 1e6:.1f} us", h1 * np.exp(-2j * np.pi * f * tau))
         )
         out.append(
             (
                 "as implemented: forward Euler at the ISR rate",
                 fr.discrete_tracking_response(f, g["kp"], g["ki"], kii, isr),
+            )
+        )
+    elif response in ("velocity-open", "velocity-closed"):
+        loop, closed, tau = fr.velocity_loop_model(sc, f, g)
+        out.append(
+            (
+                f"analytic (rigid plant, current loop, {tau * 1e6:.1f} us delay)",
+                loop if response == "velocity-open" else closed,
             )
         )
     return out

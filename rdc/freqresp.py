@@ -302,3 +302,61 @@ def tune_velocity_gain(sc, phase_margin_deg, freqs=None, progress=None):
         "L0": l0,
         "L": r1["h"],
     }
+
+
+def eq1_delay_s(kp, ki, isr_hz, f_max=1000.0):
+    """The documented timing delay between the implemented loop and equation (1).
+
+    The firmware integrates at the ISR rate with forward Euler and compares each
+    sample with the prediction made one ISR earlier; against the continuous
+    equation (1) this shows, to first order, as a pure delay.  It is the
+    least-squares delay between the two phase curves over 10 Hz..f_max, computed
+    from the model (not fitted to measurements).
+    """
+    f = np.geomspace(10.0, f_max, 200)
+    d = np.unwrap(np.angle(discrete_tracking_response(f, kp, ki, 0.0, isr_hz)))
+    c = np.unwrap(np.angle(eq1_response(f, kp, ki)))
+    w = 2 * np.pi * f
+    return float(-np.sum(w * (d - c)) / np.sum(w * w))
+
+
+def velocity_loop_model(sc, f, gains):
+    """Analytic open velocity loop ``L`` and closed loop ``omega / v_cmd`` at ``f`` [Hz]
+    (python-control for the rational part, the timing delay applied exactly).
+
+    ``L = KVP (1 + KVI/s) * w_c/(s + w_c) * K_T/(J s + B) * S(s) * exp(-s tau)`` with the
+    quantised KVP, KVI, the rigid plant (two-mass resonances are not modelled), and
+    ``tau = latency - t_sample + T/2``: from the ADC sample the ISR uses to the instant its
+    command acts, plus half a period for the command held over a PWM period.  ``S`` is the
+    velocity estimate's response to the true speed: the forward difference that makes
+    ``V_O`` from ``P_RD`` times the implemented tracking loop for the traditional RDC, the
+    forward difference alone for the observer (its feed-forward makes ``V_O`` follow the
+    current without the RDC lag).
+    """
+    import control
+
+    pl, fw = sc["plant"], sc["firmware"]
+    isr = sc["run"]["isr_hz"]
+    T = 1.0 / isr
+    lat = T if pl["latency_us"] is None else pl["latency_us"] * 1e-6
+    t_s = sc["adc"]["sample_time_us"] * 1e-6
+    tau = lat - t_s + T / 2
+    wc = 2 * math.pi * pl["current_bandwidth_hz"]
+    j = pl["inertia_kgm2"] + pl["load_inertia_kgm2"]
+    kvp, kvi = gains["velocity_kvp"], gains["velocity_kvi"]
+    s_tf = control.tf([1.0, 0.0], [1.0])
+    pi = kvp * (1 + kvi / s_tf) if kvi else kvp + 0 * s_tf
+    plant = control.tf([wc], [1.0, wc]) * control.tf([pl["kt_nm_per_a"]], [j, pl["viscous_nms"]])
+    f = np.asarray(f, float)
+    w = 2j * np.pi * f
+    cp = np.asarray((pi * plant)(w)) * np.exp(-w * tau)
+    # V_O[k] is the increment P_RD[k+1] - P_RD[k]: a forward difference of the
+    # position estimate, (z - 1) / (s T) against the true speed (a half-period lead).
+    z = np.exp(w * T)
+    fwd = (z - 1.0) / (w * T)
+    if fw["rdc"] == "traditional":
+        sens = discrete_tracking_response(f, gains["kp"], gains["ki"], 0.0, isr) * fwd
+    else:
+        sens = fwd
+    loop = cp * sens
+    return loop, cp / (1.0 + loop), tau

@@ -84,22 +84,6 @@ def _fig(out_dir, name):
     return os.path.join(out_dir, name) if out_dir else None
 
 
-def eq1_delay_s(kp, ki, isr_hz, f_max=1000.0):
-    """The documented timing delay between the implemented loop and equation (1).
-
-    The firmware integrates at the ISR rate with forward Euler and compares each
-    sample with the prediction made one ISR earlier; against the continuous
-    equation (1) this shows, to first order, as a pure delay.  It is the
-    least-squares delay between the two phase curves over 10 Hz..f_max, computed
-    from the model (not fitted to measurements).
-    """
-    f = np.geomspace(10.0, f_max, 200)
-    d = np.unwrap(np.angle(fr.discrete_tracking_response(f, kp, ki, 0.0, isr_hz)))
-    c = np.unwrap(np.angle(fr.eq1_response(f, kp, ki)))
-    w = 2 * np.pi * f
-    return float(-np.sum(w * (d - c)) / np.sum(w * w))
-
-
 def claim_c1_c2(out_dir=None):
     """C1 (traditional RDC = equation (1)) and C2 (default bandwidth gives -3 dB at 600 Hz)."""
     sc = _sc("firmware.rdc=traditional", "motion.kind=sine")
@@ -107,7 +91,7 @@ def claim_c1_c2(out_dir=None):
     f = np.geomspace(10.0, 1000.0, 24)
     r = fr.measure(sc, "sensor-position", f)
     h = r["h"]
-    tau = eq1_delay_s(g["kp"], g["ki"], sc["run"]["isr_hz"])
+    tau = fr.eq1_delay_s(g["kp"], g["ki"], sc["run"]["isr_hz"])
     h1 = fr.eq1_response(f, g["kp"], g["ki"]) * np.exp(-2j * np.pi * f * tau)
     dmag = fr.db(h) - fr.db(h1)
     dph = np.degrees(np.angle(h / h1))

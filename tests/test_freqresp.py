@@ -1,0 +1,62 @@
+"""Frequency responses measured through the emulator against their analytic models."""
+
+import numpy as np
+import pytest
+
+from rdc import freqresp as fr
+from rdc import scenario as scn
+from rdc.simulate import build
+
+
+def test_fit_phasor_recovers_a_sine():
+    t = np.arange(4000) / 16000.0
+    y = 0.3 + 2.0 * np.sin(2 * np.pi * 50 * t + 0.7)
+    h = fr.fit_phasor(t, y, 50.0)
+    assert abs(abs(h) - 2.0) < 1e-12 and abs(np.angle(h) - 0.7) < 1e-12
+
+
+def test_margins_of_an_integrator_with_delay():
+    # L = w0/s * exp(-s tau): crossover w0, phase margin 90 deg - w0 tau
+    f = np.geomspace(1, 1000, 400)
+    s = 2j * np.pi * f
+    w0, tau = 2 * np.pi * 100, 1e-3
+    fc, pm, gm = fr.margins(f, w0 / s * np.exp(-s * tau))
+    assert abs(fc - 100) < 0.5
+    assert abs(pm - (90 - np.degrees(w0 * tau))) < 0.5
+    # -180 deg at w tau = pi/2 -> 250 Hz; |L| there = 100/250 -> GM = 7.96 dB
+    assert abs(gm - 20 * np.log10(2.5)) < 0.1
+
+
+@pytest.mark.parametrize("mode", ["traditional", "observer"])
+def test_velocity_open_loop_matches_the_analytic_model(mode):
+    """Measured L against KVP (1 + KVI/s) w_c/(s+w_c) K_T/(Js+B) S(s) exp(-s tau).
+
+    Tolerance: 0.5 dB and 2 deg up to 300 Hz, where |L| > -12 dB and the 12-bit angle
+    noise averaged over the 50 ms fit windows is far below that; the model is exact
+    for a rigid plant except for the current sampling (i_fb) and the ADC quantisation.
+    """
+    sc = scn.load(None, [f"firmware.rdc={mode}"])
+    f = np.geomspace(20, 300, 10)
+    r = fr.measure(sc, "velocity-open", f)
+    loop, _, _ = fr.velocity_loop_model(sc, f, build(sc).compiled.gains)
+    dmag = fr.db(r["h"]) - fr.db(loop)
+    dph = np.degrees(np.angle(r["h"] / loop))
+    assert np.max(np.abs(dmag)) < 0.5, dmag
+    assert np.max(np.abs(dph)) < 2.0, dph
+
+
+def test_sensor_position_matches_the_implemented_loop():
+    """p_est / theta of the traditional RDC equals the forward-Euler loop to 0.05 dB and
+    0.5 deg (the measurement is exact up to the 12-bit angle noise of a 2 deg motion)."""
+    sc = scn.load(None, ["firmware.rdc=traditional", "motion.kind=sine"])
+    f = np.geomspace(10, 1500, 8)
+    r = fr.measure(sc, "sensor-position", f)
+    g = build(sc).compiled.gains
+    hd = fr.discrete_tracking_response(f, g["kp"], g["ki"], 0.0, sc["run"]["isr_hz"])
+    assert np.max(np.abs(fr.db(r["h"]) - fr.db(hd))) < 0.05
+    assert np.max(np.abs(np.degrees(np.angle(r["h"] / hd)))) < 0.5
+
+
+def test_bad_response_name():
+    with pytest.raises(scn.ScenarioError, match="--response"):
+        fr.measure(scn.load(None), "speed", [10.0])
