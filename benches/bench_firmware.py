@@ -26,3 +26,15 @@ def test_isr_throughput(benchmark):
     run_firmware(c, s, co, z, z, record=False)
     benchmark(run_firmware, c, s, co, z, z, record=False)
     benchmark.extra_info["isr_per_s"] = N / benchmark.stats.stats.mean
+
+
+def test_c_twin_throughput(benchmark):
+    """The same ISRs through the C twin (-O2), for the numba-vs-C comparison."""
+    from firmware_model.ctwin import run_c
+
+    c = compile_params(FirmwareConfig())
+    s, co = _inputs()
+    z = np.zeros(N, np.int64)
+    run_c(c, s, co, z, z, record=False)
+    benchmark(run_c, c, s, co, z, z, record=False)
+    benchmark.extra_info["isr_per_s"] = N / benchmark.stats.stats.mean
