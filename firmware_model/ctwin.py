@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from firmware_model.checks import ALLOWED
 from firmware_model.registers import (
     PARAM_DTYPE,
     PARAM_FIELDS,
@@ -305,14 +306,7 @@ def _record_array(rec, dtype, what):
 
 
 # Where fw_check_params allows less than the register map's range (c/runner.h).
-_PARAM_ALLOWED = {
-    "log2_n": "0..4 with n_samples = 2^log2_n",
-    "kdf_m": "0..2^(8 + kdf_s): filter alpha = kdf_m / 2^(8 + kdf_s) in 0..1",
-    **{
-        f"{g}_m": "-(2^31 - 1)..2^31 - 1"
-        for g in ("kx", "kp", "ki", "kii", "kff", "kvp", "kvi", "kdec")
-    },
-}
+_PARAM_ALLOWED = ALLOWED
 
 
 def _field_at(dtype, offset):
@@ -383,7 +377,9 @@ def run_c(compiled, adc_sin, adc_cos, i_fb, v_cmd, state=None, opt="O2", record=
     bad = lib.fw_check_state(st.ctypes.data, params.ctypes.data)
     if bad:
         name = _field_at(STATE_DTYPE, bad - 1)
-        allowed = f"0..{int(params[0]['n_phases']) - 1}" if name == "phase" else "+-2^62"
+        allowed = {"phase": f"0..{int(params[0]['n_phases']) - 1}", "kpe_prev": "+-2^48"}.get(
+            name, "+-2^62"
+        )
         raise ValueError(
             f"state.{name} = {st[0][name]}: outside the range the firmware supports ({allowed})"
         )

@@ -18,6 +18,7 @@ from numba import njit
 
 from firmware_model.demod import demodulate
 from firmware_model.monitors import monitor
+from firmware_model.registers import VEL_LIMIT
 from firmware_model.tracking import measure_angle, rdc_update, tracking_error
 from firmware_model.velocity import velocity_loop
 
@@ -35,13 +36,15 @@ def isr(s, p, adc_sin, adc_cos, i_fb, v_cmd, tables):
     ref, atan_table, sin_table, coefs_q31, coefs_q15 = tables
     s.i_fb = max(-32768, min(32767, np.int64(i_fb)))
     v = np.int64(v_cmd)
-    s.v_cmd = max(-(2**46), min(2**46, v))
+    s.v_cmd = max(-VEL_LIMIT, min(VEL_LIMIT, v))
     clipped = demodulate(s, p, adc_sin, adc_cos, ref)
     measure_angle(s, p, atan_table, coefs_q31, coefs_q15)
     tracking_error(s, p, sin_table)
     rdc_update(s, p)
     velocity_loop(s, p)
     monitor(s, p, clipped)
+    # isr_count wraps at 2^63 (two's complement, 18 million years at 16 kHz); the C twin
+    # wraps it explicitly in unsigned arithmetic.
     s.isr_count = np.int64(s.isr_count) + 1
     ph = np.int64(s.phase) + 1
     if ph >= p.n_phases:

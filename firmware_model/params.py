@@ -28,7 +28,8 @@ Register scale factors (T = 1/isr_hz, pp = pole pairs, I_FS = current scale)
 * ``kff``: cur Q15 -> acc Q16:  ``(K_T/J)_est * ff * pp * T^2 * 2^32/(2 pi) * 2^16 * I_FS/2^15``
 * ``kvp``: v_err (angle LSB/ISR) -> cur Q15: ``KVP * 2 pi f_isr / (2^32 pp) * 2^15 / I_FS``
 * ``kvi``: v_err -> i_int (Q31 current): ``kvp * KVI * T * 2^16``
-* ``kdec``: (a_dist >> 8) -> cur Q15: ``2^-8 * 2 pi/2^32 * f_isr^2 / pp / (K_T/J)_est * 2^15/I_FS``
+* ``kdec``: (a_dist_f >> 8) -> cur Q15:
+  ``2^-8 * 2 pi/2^32 * f_isr^2 / pp / (K_T/J)_est * 2^15/I_FS``
 * ``kx``: cross product (Q31 amplitude) -> angle LSB: ``1 / (pi * amp_nominal)``
 """
 

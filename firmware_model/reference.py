@@ -8,6 +8,10 @@ Saturations that are part of the algorithm (current limit, anti-windup,
 wrap of angles to one turn) are kept; register-width saturations are not.
 It is fed the same inputs (ADC codes, current feedback, velocity command),
 so the difference between the two is exactly what fixed point costs.
+Registers with no float meaning stay 0 here: ``cordic_mag``, the counters
+``sat_demod``, ``sat_vel`` and ``sat_acc`` (there are no register widths to
+saturate), and ``prd_frac`` / ``p_mech_rem`` (positions are not split into an
+integer and a fraction).
 """
 
 import math

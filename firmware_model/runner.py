@@ -7,6 +7,7 @@ The loop is one jitted function; nothing runs in Python per ISR.
 import numpy as np
 from numba import njit
 
+from firmware_model.checks import check_params, check_state
 from firmware_model.isr import isr
 from firmware_model.registers import STATE_DTYPE, new_state
 
@@ -46,6 +47,12 @@ def run_firmware(compiled, adc_sin, adc_cos, i_fb, v_cmd, state=None, record=Tru
     Returns
     -------
     (trace, state) : structured array of STATE_DTYPE (n_isr,) or None, record
+
+    Raises
+    ------
+    ValueError
+        Input lengths differ, or a parameter or state register is outside the range the
+        firmware supports (``firmware_model.checks``; the C twin refuses the same).
     """
     n_s = int(compiled.params["n_samples"])
     adc_sin = np.ascontiguousarray(adc_sin, dtype=np.int32).reshape(-1, n_s)
@@ -58,13 +65,10 @@ def run_firmware(compiled, adc_sin, adc_cos, i_fb, v_cmd, state=None, record=Tru
             f"run_firmware: input lengths differ: adc_sin {n}, adc_cos {adc_cos.shape[0]}, "
             f"i_fb {i_fb.shape[0]}, v_cmd {v_cmd.shape[0]}; all must be n_isr"
         )
+    check_params(compiled.params)
     if state is None:
         state = new_state()
-    elif not 0 <= int(state["phase"]) < int(compiled.params["n_phases"]):
-        raise ValueError(
-            f"run_firmware: state.phase = {int(state['phase'])}: must be in "
-            f"0..{int(compiled.params['n_phases']) - 1} (the carrier phase index)"
-        )
+    check_state(state, compiled.params)
     if record:
         out = np.zeros(n, STATE_DTYPE)
         _run_kernel(state, compiled.params, adc_sin, adc_cos, i_fb, v_cmd, compiled.tables, out)

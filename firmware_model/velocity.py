@@ -30,7 +30,7 @@ def velocity_loop(s, p):
     then ``>> 16`` (floor) and saturated to int32: ``v_err`` in angle LSB
     per ISR.  ``i_p = gain(v_err, kvp)`` (round half up) saturated to int32,
     Q15 current.  ``i_int`` Q31 current (Q15 with 16 more fractional bits,
-    int64) clamped to ``+-i_lim << 16``.  ``i_dec = gain(sat32(a_dist >> 8),
+    int64) clamped to ``+-i_lim << 16``.  ``i_dec = gain(sat32(a_dist_f >> 8),
     kdec)`` (floor shift, then round half up), saturated to int32, Q15.
     ``i_cmd`` Q15 clamped to ``+-i_lim``; the integrator's contribution is
     ``i_int >> 16`` (floor).  Filter: ``(a_dist - a_dist_f) >> 8`` (floor) saturated

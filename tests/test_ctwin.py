@@ -398,12 +398,12 @@ def test_velocity_and_acc_clamps_are_reached():
     gain registers -- written directly, since the parameter compiler refuses unstable gains --
     and wild inputs) and compare.  With a K_P register gain close to 2^31 the K_P e products
     come close to 2^62 (the int64 wrap of ``a_pi + kpe - kpe_prev`` itself is tested in
-    test_a_dist_int64_wrap_matches_numba)."""
+    test_foreign_kpe_prev_and_loop_gain_refused_by_both)."""
     isr_hz = 8000.0
     # (kp_m, kp_s, ki_m, ki_s, kii_m, kii_s): register gains of about 2^16, 2^31.
     regs = (
         (1638400000, 14, 2**31 - 1, 20, 2**31 - 1, 24),
-        (2**31 - 1, 0, 2**31 - 1, 8, 2**31 - 1, 12),
+        (2**31 - 1, 14, 2**31 - 1, 8, 2**31 - 1, 12),  # K_P T just below 2 (the checks)
     )
     for rdc in ("traditional", "observer"):
         for kp_m, kp_s, ki_m, ki_s, kii_m, kii_s in regs:
@@ -424,7 +424,7 @@ def test_velocity_and_acc_clamps_are_reached():
             s0["a_int"] = -(2**46)
             s0["i_int"] = 2**40
             s0["prd_frac"] = 65535
-            s0["kpe_prev"] = 2**62
+            s0["kpe_prev"] = 2**48
             run_both(compiled, inputs, state=s0)
 
 
@@ -704,27 +704,32 @@ def test_state_check_names_field(name, value):
     # The largest accepted values run and agree with numba.
     s = new_state()
     s["v_int"], s["a_int"], s["i_int"], s["phase"] = 2**62, -(2**62), 2**62, 1
-    s["a_dist_f"], s["kpe_prev"] = -(2**62), -(2**63)
+    s["a_dist_f"], s["kpe_prev"] = -(2**62), -(2**48)
     run_both(compiled, inputs, state=s)
 
 
-def test_a_dist_int64_wrap_matches_numba():
-    """``a_dist = a_pi + kpe - kpe_prev`` overflows int64 for a foreign ``kpe_prev`` (or a K_P
-    register gain near 2^31): the numba model wraps (two's complement), the C twin wraps the
-    same way through fw_sub_wrap64 -- defined behaviour, same registers."""
+def test_foreign_kpe_prev_and_loop_gain_refused_by_both():
+    """``a_dist = a_pi + kpe - kpe_prev`` could overflow int64 only for a foreign
+    ``kpe_prev`` or a K_P register gain with K_P T >= 2; both models refuse those records
+    before the first ISR, naming the register (firmware_model.checks == fw_check_*)."""
+    from firmware_model.runner import run_firmware
+
     compiled = P.compile_params(make_config(rdc="observer"))
-    codes_s = np.full((3, 1), 4000)  # angle near +90 deg: e > 0 at the first ISR
-    codes_c = np.full((3, 1), 2048)
-    inputs = (codes_s, codes_c, np.zeros(3), np.zeros(3))
-    s = new_state()
-    s["kpe_prev"] = -(2**63)
-    tr = run_both(compiled, inputs, state=s)
-    r = tr[0]
-    a_pi = int(r["a_o"]) - int(r["a_ff"])
-    exact = a_pi + int(r["kpe_prev"]) + 2**63
-    assert exact >= 2**63  # the int64 difference did overflow
-    wrapped = exact - 2**64
-    assert int(r["a_dist"]) == max(-(2**46), min(2**46, wrapped))
+    inputs = (np.full((3, 1), 4000), np.full((3, 1), 2048), np.zeros(3), np.zeros(3))
+    for v in (2**48 + 1, -(2**63)):
+        s = new_state()
+        s["kpe_prev"] = v
+        for run in (ctwin.run_c, run_firmware):
+            with pytest.raises(ValueError, match=rf"state\.kpe_prev = {v}: .*2\^48"):
+                run(compiled, *inputs, state=s.copy())
+    p = compiled.params.copy()
+    p["kp_m"], p["kp_s"] = 2**17, 0  # K_P T = 2
+    bad = P.Compiled(p, compiled.tables, {}, {}, {}, compiled.config)
+    for run in (ctwin.run_c, run_firmware):
+        with pytest.raises(ValueError, match=r"compiled\.params\.kp_m = 131072: .*K_P T"):
+            run(bad, *inputs)
+    p["kp_m"] = 2**17 - 1  # just below: accepted, and the two agree
+    run_both(P.Compiled(p, compiled.tables, {}, {}, {}, compiled.config), inputs)
 
 
 def test_isr_count_wraps_like_numba():

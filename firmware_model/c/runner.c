@@ -56,6 +56,13 @@ int32_t fw_check_params(const fw_params_t *p)
     if (!in_range(p->kvi_s, 0, 62)) return BAD(fw_params_t, kvi_s);
     if (!in_range(p->kdec_s, 0, 62)) return BAD(fw_params_t, kdec_s);
     if (!in_range(p->kdf_s, 0, 62)) return BAD(fw_params_t, kdf_s);
+    /* K_P per ISR below 2 (no stable loop has more): |kp_m| / 2^kp_s < 2^17 in
+     * vel Q16 per angle LSB, so |K_P e| < 2^48 and the T_DO difference
+     * a_pi + kpe - kpe_prev stays far inside int64. */
+    if (p->kp_s < 14) {
+        int64_t m = p->kp_m < 0 ? -(int64_t)p->kp_m : (int64_t)p->kp_m;
+        if (m >= (INT64_C(1) << (17 + p->kp_s))) return BAD(fw_params_t, kp_m);
+    }
     if (p->kdf_s < 23 && (int64_t)p->kdf_m > (INT64_C(1) << (8 + p->kdf_s))) {
         return BAD(fw_params_t, kdf_m);
     }
@@ -76,6 +83,9 @@ int32_t fw_check_state(const fw_state_t *s, const fw_params_t *p)
     if (s->a_int > lim || s->a_int < -lim) return BAD(fw_state_t, a_int);
     if (s->a_dist_f > lim || s->a_dist_f < -lim) return BAD(fw_state_t, a_dist_f);
     if (s->i_int > lim || s->i_int < -lim) return BAD(fw_state_t, i_int);
+    if (s->kpe_prev > INT64_C(281474976710656) || s->kpe_prev < -INT64_C(281474976710656)) {
+        return BAD(fw_state_t, kpe_prev); /* +-2^48: |K_P e| with K_P T < 2 */
+    }
     return 0;
 }
 

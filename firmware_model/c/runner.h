@@ -37,9 +37,8 @@ int32_t fw_check_params(const fw_params_t *p);
  * overflow for any int32 value.  The ISR keeps these registers inside the
  * ranges, so a state produced by the ISR always passes.
  *
- * (The numba model does not check: it reads outside the reference table for
- * phase >= n_phases, wraps negative phases Python-style, and its int64 sums
- * wrap for registers beyond +-2^62.  Such states are rejected here.)
+ * (firmware_model/checks.py performs the same checks, in the same order, for
+ * the numba model's runner.)
  */
 int32_t fw_check_state(const fw_state_t *s, const fw_params_t *p);
 

@@ -95,10 +95,10 @@ void fw_rdc_update(fw_state_t *s, const fw_params_t *p)
     s->v_o = v_o;
     /* Observed disturbance (acceleration): the whole compensator output
      * (K_P s + K_I + K_II/s) e; its K_P s part is the per-ISR increment of K_P e.
-     * a_pi + kpe cannot overflow; subtracting kpe_prev can, but only for a K_P
-     * register gain above 2^30 (absurd, yet accepted by the parameter compiler)
-     * or a foreign kpe_prev in the initial state: the numba model's int64
-     * arithmetic then wraps, and so does fw_sub_wrap64 (defined behaviour). */
+     * a_pi + kpe cannot overflow, and neither can subtracting kpe_prev: fw_run's
+     * checks keep K_P T below 2 (|kpe| < 2^48) and |kpe_prev| <= 2^48.
+     * fw_sub_wrap64 stays as a guard for callers of fw_isr that skip the checks
+     * (it wraps as two's complement would, defined behaviour). */
     s->a_dist = clamp_count(fw_sub_wrap64(a_pi + kpe, s->kpe_prev), FW_ACC_LIMIT, &s->sat_acc);
     s->kpe_prev = kpe;
 
