@@ -8,6 +8,8 @@ signed wrap-around, which is undefined in LLVM).  Records written by
 ``params.compile_params`` and states produced by the ISR always pass.
 """
 
+from firmware_model.registers import PARAM_FIELDS
+
 INT32_MIN = -(2**31)
 INT32_MAX = 2**31 - 1
 
@@ -39,9 +41,14 @@ ALLOWED["kp_m"] = "-(2^31 - 1)..2^31 - 1 and |kp_m| < 2^(17 + kp_s): K_P T below
 
 
 def _bad_param(p, name, allowed):
+    # The message names the register's allowed range as the register map states it.
+    allowed = ALLOWED.get(name) or _RANGE_TEXT[name]
     raise ValueError(
         f"compiled.params.{name} = {p[name]}: outside the range the firmware supports ({allowed})"
     )
+
+
+_RANGE_TEXT = {f[0]: f[4] for f in PARAM_FIELDS}
 
 
 def check_params(p):

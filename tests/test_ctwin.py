@@ -663,6 +663,8 @@ def test_param_check_names_field(name):
     pattern = rf"compiled\.params\.{name} = {value}: .*\({re.escape(allowed)}\)"
     with pytest.raises(ValueError, match=pattern):
         ctwin.run_c(bad, *inputs)
+    with pytest.raises(ValueError, match=pattern):  # the numba runner refuses it alike
+        run_firmware(bad, *inputs)
 
 
 def test_decoupling_filter_gain_checked():
@@ -701,6 +703,8 @@ def test_state_check_names_field(name, value):
     s[name] = value
     with pytest.raises(ValueError, match=rf"state\.{name} = {value}"):
         ctwin.run_c(compiled, *inputs, state=s)
+    with pytest.raises(ValueError, match=rf"state\.{name} = {value}"):
+        run_firmware(compiled, *inputs, state=s)
     # The largest accepted values run and agree with numba.
     s = new_state()
     s["v_int"], s["a_int"], s["i_int"], s["phase"] = 2**62, -(2**62), 2**62, 1
