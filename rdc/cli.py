@@ -41,7 +41,8 @@ def _build_parser():
         "--response",
         required=True,
         metavar="R",
-        help="sensor-position | sensor-velocity | velocity-closed | velocity-open | stiffness",
+        help="sensor-position | sensor-velocity | velocity-closed | velocity-open | stiffness "
+        "| velocity-estimate",
     )
     b.add_argument("--from", dest="f_from", type=float, default=10.0, help="[Hz] (10)")
     b.add_argument("--to", dest="f_to", type=float, default=2000.0, help="[Hz] (2000)")

@@ -19,6 +19,9 @@ Responses (name: output / input, excitation):
   loop that the command enters at the summing junction ``v_cmd - v_est``).
 * ``stiffness``: ``td / omega`` (dynamic stiffness [Nm s/rad]), sine load torque,
   closed loop; the second column ``td_est / td``.
+* ``velocity-estimate``: ``v_est / omega`` in closed loop under a sine velocity
+  command: the lag of the velocity feedback in operation, where the observer has
+  its current feed-forward (under prescribed motion it has none).
 """
 
 import math
@@ -28,7 +31,14 @@ import numpy as np
 from rdc import scenario as scn
 from rdc.simulate import build, simulate
 
-RESPONSES = ("sensor-position", "sensor-velocity", "velocity-closed", "velocity-open", "stiffness")
+RESPONSES = (
+    "sensor-position",
+    "sensor-velocity",
+    "velocity-closed",
+    "velocity-open",
+    "stiffness",
+    "velocity-estimate",
+)
 
 
 def fit_phasor(t, y, f):
@@ -56,7 +66,7 @@ def _overrides_for(response, f, amp):
             ("motion", "amplitude_deg", amp),
             ("motion", "frequency_hz", f),
         ]
-    if response in ("velocity-closed", "velocity-open"):
+    if response in ("velocity-closed", "velocity-open", "velocity-estimate"):
         return [
             ("command", "kind", "velocity_sine"),
             ("command", "amplitude_rpm", amp),
@@ -78,6 +88,7 @@ DEFAULT_AMPLITUDE = {
     "velocity-closed": 50.0,
     "velocity-open": 50.0,
     "stiffness": 0.05,
+    "velocity-estimate": 50.0,
 }
 
 
@@ -153,6 +164,8 @@ def measure(sc, response, freqs, amplitude=None, settle_s=0.02, progress=None):
             h = ph("v_est") / ph("omega")
         elif response == "velocity-closed":
             h = ph("omega") / ph("v_cmd")
+        elif response == "velocity-estimate":
+            h = ph("v_est") / ph("omega")
         elif response == "velocity-open":
             tv = ph("v_est") / ph("v_cmd")
             h = tv / (1.0 - tv)

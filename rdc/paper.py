@@ -322,9 +322,13 @@ def claim_c7(out_dir=None):
     within_200 = bool(np.all(ok[f <= 200.0]))
     dev = {}
     traces = {}
+    ripple = {}
     for dec in ("false", "true"):
         _, tr = _run(*SCENARIOS["load_step"], f"firmware.decoupling={dec}")
         dev[dec] = float(np.max(np.abs(tr["omega"])) * RPM)
+        # the price: decoupling feeds the angle noise of T_DO into the current
+        late = tr["t"] >= 0.05
+        ripple[dec] = float(np.sqrt(np.mean(tr["omega"][late] ** 2)) * RPM)
         traces[dec] = tr
     ratio = dev["false"] / dev["true"]
     out = _result(
@@ -336,11 +340,15 @@ def claim_c7(out_dir=None):
             "max_abs_db_up_to_200hz": float(np.max(np.abs(mag[f <= 200.0]))),
             "speed_deviation_rpm": dev,
             "improvement": ratio,
+            "speed_rms_after_50ms_rpm": ripple,
         },
         {"td_est_over_td": "within 3 dB up to >= 200 Hz", "improvement": ">= 2"},
         within_200 and ratio >= 2.0,
         "td_est/td by sine dwell of the load torque (closed loop, default scenario); "
-        "peak speed deviation after a 0.5 Nm load step with and without decoupling",
+        "peak speed deviation after a 0.5 Nm load step with and without decoupling.  "
+        "Not part of the claim but worth seeing: with decoupling the speed carries more "
+        "angle-quantisation noise afterwards (speed_rms_after_50ms_rpm), since T_DO's K_P s "
+        "part differentiates the 12-bit angle",
         ["c7_disturbance.png", "c7_decoupling.png"] if out_dir else [],
     )
     if out_dir:
@@ -368,7 +376,21 @@ def claim_c7(out_dir=None):
 
 
 def sensor_bodes(out_dir):
-    """RDC against observer: the sensor paths under prescribed motion (report figure)."""
+    """RDC against observer: the velocity feedback in operation and the sensor paths."""
+    # Up to 400 Hz: above, the closed loop leaves too little speed for a clean fit
+    # against the 12-bit angle noise.
+    f = np.geomspace(10, 400, 18)
+    curves = []
+    for mode in ("traditional", "observer"):
+        r = fr.measure(_sc(f"firmware.rdc={mode}"), "velocity-estimate", f)
+        curves.append((f"{mode}: v_est / omega in closed loop", r["h"], "o-"))
+    bode_plot(
+        f,
+        curves,
+        "Velocity feedback in operation (sine velocity command): the observer's estimate "
+        "has no RDC lag",
+        _fig(out_dir, "velocity_estimate_bode.png"),
+    )
     f = np.geomspace(10, 2000, 24)
     curves = []
     for mode in ("traditional", "observer"):
@@ -450,7 +472,20 @@ def report_markdown(results, wall):
         out += [f"## {r['id']}", "", r["claim"] + ".", "", r["detail"] + ".", ""]
         for fig in r["figures"]:
             out += [f"![{r['id']}]({fig})", ""]
-    out += ["## Sensor paths", "", "![sensor paths](sensor_bode.png)", ""]
+    out += [
+        "## RDC against observer",
+        "",
+        "In operation (closed loop, sine velocity command) the observer's velocity follows the "
+        "true speed without the RDC's lag, because its model is driven by the current:",
+        "",
+        "![velocity estimate](velocity_estimate_bode.png)",
+        "",
+        "Under prescribed motion (dynamometer: no current, so no feed-forward) both are "
+        "tracking loops of the same bandwidth; the observer's K_IIRD makes it third order:",
+        "",
+        "![sensor paths](sensor_bode.png)",
+        "",
+    ]
     out += ["## Scenarios", "", "Overrides on the default scenario, per experiment:", ""]
     out += [f"* `{k}`: " + ", ".join(f"`{o}`" for o in v) for k, v in SCENARIOS.items()]
     out += [
