@@ -60,3 +60,16 @@ def test_sensor_position_matches_the_implemented_loop():
 def test_bad_response_name():
     with pytest.raises(scn.ScenarioError, match="--response"):
         fr.measure(scn.load(None), "speed", [10.0])
+
+
+def test_observer_velocity_feedback_has_no_rdc_lag_in_operation():
+    """v_est / omega in closed loop at 150 and 200 Hz: the traditional RDC lags like its
+    tracking loop (about -12 and -20 deg, > 10 deg asserted), the observer's estimate
+    follows the true speed within 4 deg and 0.5 dB (its feed-forward carries the
+    current)."""
+    f = np.array([150.0, 200.0])
+    trad = fr.measure(scn.load(None, ["firmware.rdc=traditional"]), "velocity-estimate", f)["h"]
+    obs = fr.measure(scn.load(None, ["firmware.rdc=observer"]), "velocity-estimate", f)["h"]
+    assert np.all(np.degrees(np.angle(trad)) < -10)
+    assert np.all(np.abs(np.degrees(np.angle(obs))) < 4)
+    assert np.all(np.abs(fr.db(obs)) < 0.5)
