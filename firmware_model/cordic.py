@@ -298,6 +298,22 @@ def cordic_gain(iterations):
 
 
 def _inv_gain_q31(n):
+    """Inverse CORDIC gain ``round(2^31 / K_n)`` as an exact integer (builds ``INV_GAIN_Q31``).
+
+    ``K_n = prod_{i<n} sqrt(1 + 4^-i)``, so ``(2^31 / K_n)^2 = q = 2^62 * num / den`` with
+    ``num = prod 4^i`` and ``den = prod (4^i + 1)`` (``i = 0 .. n-1``).  Called only at
+    import, for ``n = 1 .. MAX_ITERATIONS``; ``n`` is not checked (``n = 0`` gives 2^31).
+
+    Scaling and overflow
+    --------------------
+    Input ``n``: iteration count (Python int, 1..30 as used).  Output Q31 (1.0 = 2^31),
+    a positive Python int in [1304065748, 1518500250] for n = 1..30 (0.6073 .. 0.7071), so
+    it fits int32.  Arithmetic in unbounded Python integers (``num`` and ``den`` reach about
+    870 bits at n = 30): no float, no overflow, nothing saturates or wraps.  Rounding:
+    ``math.isqrt`` floors and ``isqrt(floor(4q)) = floor(2 sqrt(q))``, so
+    ``(isqrt(floor(4q)) + 1) // 2 = floor(sqrt(q) + 1/2)``: ``sqrt(q)`` rounded half up,
+    exactly (no table entry is within 0.01 of a tie).
+    """
     # round(2^31 / K_n), exactly: K_n^-2 = prod 4^i / (4^i + 1) is rational, so
     # round(sqrt(q)) = (isqrt(floor(4q)) + 1) // 2 with q = 2^62 * num / den.
     num = 1

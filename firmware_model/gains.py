@@ -54,8 +54,8 @@ def quantize_gain(g, field, value, per_unit, unit):
 
     Parameters
     ----------
-    g : float >= 0 or < 0
-        The gain in integer units (register LSB out per register LSB in).
+    g : float
+        The gain in integer units (register LSB out per register LSB in), any sign.
     field, value : str, float
         The setting's name and value in SI, for the error message.
     per_unit : float > 0
@@ -68,6 +68,25 @@ def quantize_gain(g, field, value, per_unit, unit):
     -------
     (m, s, g_q) : int, int, float
         Mantissa, shift and the quantised gain ``m * 2^-s`` in integer units.
+
+    Raises
+    ------
+    GainError
+        ``g`` is not finite, ``|g| > 2^31 - 1``, ``|g| < 128 * 2^-62`` (or the mantissa
+        would fall below ``MANTISSA_MIN``), or ``g`` is 0.0 for a nonzero ``value``.
+
+    Scaling and overflow
+    --------------------
+    Input ``g`` float64 (integer units in to integer units out); ``per_unit`` only
+    scales the range in the error message.  Shift ``s = min(62, floor(log2((2^31 - 1) /
+    |g|)))``, lowered by one if the mantissa then rounds above 2^31 - 1 (``log2``
+    rounding at a power of two); ``s`` in 0..62.  Mantissa ``m = round(|g| * 2^s)`` with
+    Python's ``round`` (round half to even; the product is exact in float64, as the scaling
+    is by a power of two), then given the sign of ``g``: ``|m|`` in 128..2^31 - 1 (about
+    2^30..2^31 - 1, 31 significant bits, whenever ``s < 62``), ``m`` never ``INT32_MIN``;
+    ``g = 0.0`` with a zero ``value`` gives ``(0, 0, 0.0)``.  ``g_q = m * 2^-s`` is exact
+    in float64; ``|g_q - g| <= 2^-(s+1)``.  Nothing saturates or wraps: a gain outside
+    the representable range raises GainError.
     """
     lo = MANTISSA_MIN * 2.0**-SHIFT_MAX / per_unit
     hi = MANTISSA_MAX / per_unit

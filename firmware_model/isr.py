@@ -29,9 +29,22 @@ def isr(s, p, adc_sin, adc_cos, i_fb, v_cmd, tables):
 
     Scaling and overflow
     --------------------
-    See the stage functions; every register keeps the width, format and
-    range of ``firmware_model.registers``.  ``i_fb`` is saturated to Q15 and
-    ``v_cmd`` clamped to +-VEL_LIMIT on entry.
+    Inputs: ``adc_sin``, ``adc_cos``: ``p.n_samples`` unsigned ADC codes each, of
+    ``p.adc_bits`` bits (0..2^adc_bits - 1; a code <= 0 or >= 2^adc_bits - 1 counts as a
+    rail sample; ``demod.adc_to_q15`` saturates any code outside the range to Q15).
+    ``i_fb``: torque-current feedback, Q15 of ``I_FS`` (any integer), saturated to
+    [-32768, 32767] on entry and stored in ``s.i_fb``.  ``v_cmd``: velocity command, vel
+    Q16 (int64), clamped (saturated) to +-VEL_LIMIT = +-2^46 on entry and stored in
+    ``s.v_cmd``.  No rounding at entry.  The stages' formats, accumulators, rounding and
+    saturation are in their own docstrings (``demodulate``, ``measure_angle``,
+    ``tracking_error``, ``rdc_update``, ``velocity_loop``, ``monitor``).  Every state
+    register keeps the width, format and range of ``firmware_model.registers``
+    (``STATE_FIELDS``), given a state that passed ``checks.check_state``: int32 registers
+    stay in int32 range, vel/acc registers are clamped to +-2^46 (the filter output
+    ``a_dist_f`` stays within +-(2^46 + 2^8), ``kpe_prev`` within +-2^48), angles wrap
+    modulo 2^32, event counters saturate at 2^31 - 1.  ``isr_count`` is incremented by
+    one (int64, never near its wrap at 2^63); ``phase`` advances modulo ``p.n_phases``.
+    Returns nothing.
     """
     ref, atan_table, sin_table, coefs_q31, coefs_q15 = tables
     s.i_fb = max(-32768, min(32767, np.int64(i_fb)))
@@ -43,9 +56,10 @@ def isr(s, p, adc_sin, adc_cos, i_fb, v_cmd, tables):
     rdc_update(s, p)
     velocity_loop(s, p)
     monitor(s, p, clipped)
-    # isr_count wraps at 2^63 (two's complement, 18 million years at 16 kHz); the C twin
-    # wraps it explicitly in unsigned arithmetic.
-    s.isr_count = np.int64(s.isr_count) + 1
+    # isr_count wraps at 2^63 (18 million years at 16 kHz), written out so that no
+    # signed int64 overflow happens (undefined in LLVM); the C twin wraps the same way.
+    c = np.int64(s.isr_count)
+    s.isr_count = c + 1 if c < np.int64(2**63 - 1) else np.int64(-(2**63))
     ph = np.int64(s.phase) + 1
     if ph >= p.n_phases:
         ph = 0

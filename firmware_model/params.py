@@ -281,10 +281,19 @@ def sample_offset(t0, j, n, T):
 def demod_reference(cfg):
     """Q15 reference table (M phases x N samples) of the carrier at the sample instants.
 
-    Entry ``[m, j]`` is ``sin(2 pi f_ex (m T + t_j) + phi)`` in Q15 (rounded,
-    saturated at 32767), ``t_j = (sample_time + j T / N) mod T`` (the samples
-    of ISR ``k`` are taken within its period).  In rectify mode only its sign
-    is used.
+    Entry ``[m, j]`` is ``sin(2 pi f_ex (m T + t_j) + phi)`` in Q15 (rounded half
+    to even, saturated at 32767), ``t_j = (sample_time + j T / N) mod T`` (the
+    samples of ISR ``k`` are taken within its period).  In rectify mode only its
+    sign is used.  ``M = round(isr_hz / excitation_hz)`` (``compile_params`` checks
+    that the ratio is an integer 1..2 before calling this).
+
+    Scaling and overflow
+    --------------------
+    The sine is computed in float64 (``math.sin``, [-1, 1]).  Output: int16 array of
+    shape ``(M, N)``, Q15 (1.0 = 32768): ``round(v * 32768)`` with Python's ``round``
+    (round half to even; ``v * 32768`` is exact in float64), saturated to
+    [-32768, 32767], so only ``v = 1.0`` (32768) saturates, to 32767; ``v = -1.0``
+    gives -32768 exactly.  Nothing wraps.
     """
     T = 1.0 / cfg.isr_hz
     m_ph = int(round(cfg.isr_hz / cfg.excitation_hz))
@@ -300,7 +309,21 @@ def demod_reference(cfg):
 
 
 def compile_params(cfg):
-    """Compile ``cfg`` to registers.  Raises GainError naming the setting on failure."""
+    """Compile ``cfg`` to registers.  Raises GainError naming the setting on failure.
+
+    Scaling and overflow
+    --------------------
+    Input: SI settings (float64).  Gain registers ``*_m`` / ``*_s``: int32 mantissa and
+    shift 0..62 from ``gains.quantize_gain`` (mantissa rounded half to even, out-of-range
+    gains raise GainError, never saturate).  The other integer registers are rounded with
+    Python's ``round`` (round half to even): ``i_lim = round(I_lim / I_FS * 2^15)`` (Q15
+    current), checked 1..32768 (GainError outside) and then held at 32767 at most (full
+    scale saturates to 32767); ``amp2_low`` / ``amp2_high = round(fraction^2 * 2^31)``
+    (Q31 of FS^2), clamped to 2^31 - 1 at the top; ``track_lim = round(deg / 360 * 2^32)``
+    (angle LSB), checked 1..2^31 - 1 (GainError outside).  ``log2_n`` (of a power of two)
+    and ``n_phases`` (a ratio checked to be within 1e-9 of an integer) are rounded to those
+    integers.  The demodulation reference: ``demod_reference``.
+    """
     p = R.new_params()
     T = 1.0 / cfg.isr_hz
     pp = cfg.pole_pairs
@@ -538,7 +561,19 @@ def register_scales(cfg):
 
 
 def velocity_to_reg(omega_rad_s, cfg):
-    """Mechanical speed [rad/s] to the vel Q16 register value (int, rounded, clamped)."""
+    """Mechanical speed [rad/s] to the vel Q16 register value (int, rounded, clamped).
+
+    Scaling and overflow
+    --------------------
+    Input ``omega_rad_s`` float [rad/s] (mechanical).  Output a Python int in vel Q16
+    (electrical angle LSB per ISR, 16 fractional bits, ``register_scales(cfg)["vel_rad_s"]``
+    rad/s per LSB): ``round(omega / vel_rad_s)`` with Python's ``round`` (round half to
+    even), then clamped (saturated) to ``[-VEL_LIMIT, VEL_LIMIT]`` = +-2^46, the range
+    ``isr`` accepts for ``v_cmd``.  Nothing wraps.  A NaN speed raises ValueError and an
+    infinite one OverflowError (from ``round``).
+    """
+    if not math.isfinite(omega_rad_s):
+        raise ValueError(f"velocity_to_reg: omega_rad_s = {omega_rad_s!r}: must be finite")
     v = round(omega_rad_s / register_scales(cfg)["vel_rad_s"])
     return max(-R.VEL_LIMIT, min(R.VEL_LIMIT, v))
 

@@ -14,6 +14,15 @@ from firmware_model.registers import STATE_DTYPE, new_state
 
 @njit(cache=True)
 def _run_kernel(s, p, adc_sin, adc_cos, i_fb, v_cmd, tables, out):
+    """``isr`` over ``n = adc_sin.shape[0]`` ISRs, a copy of ``s`` into ``out[k]`` after each.
+
+    Scaling and overflow
+    --------------------
+    As ``isr``, per ISR: ``adc_sin[k]``, ``adc_cos[k]`` unsigned ADC codes (int32),
+    ``i_fb[k]`` Q15 (int32, saturated to int16 on entry), ``v_cmd[k]`` vel Q16 (int64,
+    clamped to +-VEL_LIMIT on entry); ``out`` STATE_DTYPE records (register widths of
+    ``firmware_model.registers``).  No arithmetic of its own.
+    """
     n = adc_sin.shape[0]
     for k in range(n):
         isr(s, p, adc_sin[k], adc_cos[k], i_fb[k], v_cmd[k], tables)
@@ -22,6 +31,12 @@ def _run_kernel(s, p, adc_sin, adc_cos, i_fb, v_cmd, tables, out):
 
 @njit(cache=True)
 def _run_kernel_last(s, p, adc_sin, adc_cos, i_fb, v_cmd, tables):
+    """``_run_kernel`` without the trace: only ``s`` is updated.
+
+    Scaling and overflow
+    --------------------
+    As ``_run_kernel`` (and ``isr``).
+    """
     n = adc_sin.shape[0]
     for k in range(n):
         isr(s, p, adc_sin[k], adc_cos[k], i_fb[k], v_cmd[k], tables)

@@ -30,12 +30,16 @@ def velocity_loop(s, p):
     then ``>> 16`` (floor) and saturated to int32: ``v_err`` in angle LSB
     per ISR.  ``i_p = gain(v_err, kvp)`` (round half up) saturated to int32,
     Q15 current.  ``i_int`` Q31 current (Q15 with 16 more fractional bits,
-    int64) clamped to ``+-i_lim << 16``.  ``i_dec = gain(sat32(a_dist_f >> 8),
-    kdec)`` (floor shift, then round half up), saturated to int32, Q15.
-    ``i_cmd`` Q15 clamped to ``+-i_lim``; the integrator's contribution is
-    ``i_int >> 16`` (floor).  Filter: ``(a_dist - a_dist_f) >> 8`` (floor) saturated
-    to int32 (Q8 acc), times ``alpha * 2^8`` (round half up) back in Q16, added
-    to ``a_dist_f`` (int64; bounded by the a_dist range).
+    int64): ``i_int += gain(v_err, kvi)`` (round half up), clamped to
+    ``+-i_lim << 16``, and kept at its old value (conditional integration)
+    when the output is beyond ``+-i_lim`` and ``v_err`` drives it further.
+    ``i_dec = gain(sat32(a_dist_f >> 8), kdec)`` (floor shift, then round half
+    up), saturated to int32, Q15.  ``i_cmd`` Q15 clamped to ``+-i_lim``; the
+    integrator's contribution is ``i_int >> 16`` (floor).  Filter:
+    ``(a_dist - a_dist_f) >> 8`` (floor) saturated to int32 (Q8 acc), times
+    ``alpha * 2^8`` (round half up) back in Q16, added to ``a_dist_f`` (int64;
+    bounded by the a_dist range).  ``sat_cur`` counts the ISRs at the limit,
+    saturating at 2^31 - 1.
     """
     e = sat32((np.int64(s.v_cmd) - np.int64(s.v_o)) >> 16)
     s.v_err = e

@@ -47,8 +47,9 @@
 
 /*
  * Floor (arithmetic) right shift: floor(x / 2^n).
- * Scaling and overflow: any int64_t x, n in 0..63; rounds towards -inf;
- * cannot overflow.
+ * Scaling and overflow: any int64_t x, n in 0..63; output in x's format with
+ * n fewer fractional bits; rounds towards -inf (floor); no saturation, cannot
+ * overflow (only non-negative values are shifted).
  */
 static inline int64_t fw_asr64(int64_t x, int32_t n)
 {
@@ -60,14 +61,24 @@ static inline int64_t fw_asr64(int64_t x, int32_t n)
 
 /*
  * Left shift as a multiply: x * 2^n for any sign of x.
- * Scaling and overflow: n in 0..62; the caller guarantees |x| * 2^n < 2^63.
+ * Scaling and overflow: x int64_t of either sign, n in 0..62 (2^n is formed
+ * as an int64_t constant, so n = 63 would overflow); output x * 2^n, the same
+ * value with n more fractional bits (e.g. Q15 -> Q31 for n = 16).  Exact: no
+ * rounding, no saturation, no wrap.  Precondition: |x| * 2^n < 2^63, which
+ * every caller guarantees (outside it the multiply is signed overflow,
+ * undefined).
  */
 static inline int64_t fw_shl64(int64_t x, int32_t n)
 {
     return x * (INT64_C(1) << n);
 }
 
-/* Saturate to int16 / int32 (clamp).  Any int64_t in, same scale out. */
+/*
+ * Saturate to int16 / int32 (clamp), as qmath.py sat16 / sat32.
+ * Scaling and overflow: any int64_t in; output the same value (same Q format,
+ * same scale) clamped to [-32768, 32767] (fw_sat16) or [-2^31, 2^31 - 1]
+ * (fw_sat32).  No rounding; saturates, never wraps.
+ */
 static inline int64_t fw_sat16(int64_t x)
 {
     if (x > FW_INT16_MAX) {
@@ -94,7 +105,7 @@ static inline int64_t fw_sat32(int64_t x)
  * Two's-complement wrap to int32 (what a (int32_t) cast does on a two's
  * complement target), computed without implementation-defined conversions.
  * Scaling and overflow: any int64_t in; out in [-2^31, 2^31 - 1] congruent
- * modulo 2^32.  Wraps.
+ * modulo 2^32, same scale.  No rounding; wraps, never saturates.
  */
 static inline int64_t fw_wrap32(int64_t x)
 {
@@ -105,7 +116,12 @@ static inline int64_t fw_wrap32(int64_t x)
     return (int64_t)u;
 }
 
-/* Two's-complement wrap to int16 (a (q15_t) cast).  Any int64_t in; wraps. */
+/*
+ * Two's-complement wrap to int16 (a (q15_t) cast; cmsis.py wrap16), computed
+ * with unsigned arithmetic, without implementation-defined conversions.
+ * Scaling and overflow: any int64_t in; out in [-32768, 32767] congruent
+ * modulo 2^16, same scale.  No rounding; wraps, never saturates.
+ */
 static inline int64_t fw_wrap16(int64_t x)
 {
     uint64_t u = (uint64_t)x & UINT64_C(0xFFFF);
@@ -115,8 +131,13 @@ static inline int64_t fw_wrap16(int64_t x)
     return (int64_t)u;
 }
 
-/* Saturating Q31 addition / subtraction (arm_add_q31 / arm_sub_q31): inputs
- * int32 range, exact sum in int64, saturated to Q31. */
+/*
+ * Saturating Q31 addition a + b / subtraction a - b, bit-exact with
+ * arm_add_q31 / arm_sub_q31 (qmath.py add_q31 / sub_q31).
+ * Scaling and overflow: inputs Q31 (int32 range); exact sum / difference in
+ * int64 (|.| <= 2^32, cannot overflow); no rounding; output Q31 saturated to
+ * [-2^31, 2^31 - 1], never wraps.
+ */
 static inline int64_t fw_add_q31(int64_t a, int64_t b)
 {
     return fw_sat32(a + b);
@@ -146,7 +167,10 @@ static inline int64_t fw_mul_q31(int64_t a, int64_t b)
 
 /*
  * Right shift by n with round half up: floor((x + 2^(n-1)) / 2^n).
- * Scaling and overflow: |x| < 2^62, n in 0..62; no saturation.
+ * Scaling and overflow: |x| < 2^62, n in 0..62 (x itself for n == 0); output
+ * x's format with n fewer fractional bits; x + 2^(n-1) < 2^63 cannot
+ * overflow; rounds to nearest, ties towards +inf; no saturation (the caller
+ * saturates to its register).
  */
 static inline int64_t fw_shr_round(int64_t x, int32_t n)
 {
@@ -160,7 +184,8 @@ static inline int64_t fw_shr_round(int64_t x, int32_t n)
  * Two's-complement wrapping int64 subtraction a - b (what numba's int64
  * arithmetic does on overflow), computed in uint64_t (modular, defined) and
  * converted back without implementation-defined conversions.
- * Scaling and overflow: any int64_t in; wraps modulo 2^64.
+ * Scaling and overflow: any int64_t in, same scale out; exact whenever a - b
+ * fits int64_t, else wraps modulo 2^64; no rounding, never saturates.
  */
 static inline int64_t fw_sub_wrap64(int64_t a, int64_t b)
 {
@@ -172,8 +197,11 @@ static inline int64_t fw_sub_wrap64(int64_t a, int64_t b)
 }
 
 /*
- * Wrapped difference of two binary angles a - b (2^32 counts per turn).
- * Inputs int32 range; output in [-2^31, 2^31 - 1].  Wraps by design.
+ * Wrapped difference of two binary angles a - b (qmath.py angle_diff).
+ * Scaling and overflow: inputs binary angles, 2^32 counts per turn (int32
+ * range, 1 LSB = 2 pi / 2^32 rad); exact difference in int64 (|a - b| < 2^32),
+ * then fw_wrap32: output in [-2^31, 2^31 - 1], i.e. [-pi, pi).  No rounding;
+ * wraps by design (angles are modulo one turn), never saturates.
  */
 static inline int64_t fw_angle_diff(int64_t a, int64_t b)
 {
@@ -184,7 +212,8 @@ static inline int64_t fw_angle_diff(int64_t a, int64_t b)
  * Floor division num / den for den > 0 (Python's and numba's '//').
  * C99 '/' truncates towards zero; when the remainder is non-zero and num is
  * negative the truncated quotient is one above the floor.
- * Scaling and overflow: any int64_t num, den in 1..INT64_MAX; cannot overflow.
+ * Scaling and overflow: any int64_t num, den in 1..INT64_MAX; rounds towards
+ * -inf (floor); cannot overflow, no saturation.
  */
 static inline int64_t fw_floordiv64(int64_t num, int64_t den)
 {

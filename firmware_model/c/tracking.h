@@ -29,13 +29,20 @@ void fw_tracking_error(fw_state_t *s, const fw_params_t *p, const fw_tables_t *t
 
 /*
  * One step of the traditional RDC or the observer.
- * Scaling and overflow: gains round half up in int64; acc registers clamped
- * to +-FW_ACC_LIMIT, vel registers to +-FW_VEL_LIMIT (counted in sat_acc /
- * sat_vel); a_dist = a_pi + K_P e - K_P e of the previous ISR (kpe_prev),
- * the whole compensator output as an acceleration (T_DO / J_est); position: integer part (floor) of prd_frac + v_o added to prd
- * with a 32-bit wrap, fraction 0..65535 kept; mechanical angle: floor
- * division of the wrapped increment plus remainder by the pole pairs, the
- * remainder (0..pp-1) carried.
+ * Scaling and overflow: err int32 angle LSB; gains (fw_gain) round half up in
+ * int64; acc registers (a_int, a_ff, a_o, a_dist, acc Q16) clamped to
+ * +-FW_ACC_LIMIT, vel registers (v_int, v_o, vel Q16) to +-FW_VEL_LIMIT
+ * (2^46), the clamps counted in sat_acc / sat_vel.  a_dist = a_pi + kpe -
+ * kpe_prev, kpe = K_P e of this ISR and kpe_prev that of the previous one
+ * (vel Q16), i.e. the whole compensator output as an acceleration
+ * (T_DO / J_est); exact in int64 because fw_run's checks keep K_P T below 2
+ * (|kpe| < 2^48) and |kpe_prev| <= 2^48 (the subtraction is fw_sub_wrap64, a
+ * guard that wraps modulo 2^64 only for callers that skip the checks), then
+ * clamped to +-FW_ACC_LIMIT; kpe_prev = kpe is stored.  Position: integer
+ * part (floor) of prd_frac + v_o (int64, below 2^47) added to prd with a
+ * 32-bit wrap, fraction 0..65535 kept in prd_frac; mechanical angle: floor
+ * division (fw_floordiv64) of the wrapped increment plus remainder by the
+ * pole pairs, the remainder (0..pp-1) carried, p_mech wrapped to 32 bits.
  */
 void fw_rdc_update(fw_state_t *s, const fw_params_t *p);
 
