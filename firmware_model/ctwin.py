@@ -40,6 +40,7 @@ from firmware_model.registers import (
     STATE_FIELDS,
     new_state,
 )
+from firmware_model.runner import firmware_inputs
 
 C_DIR = Path(__file__).resolve().parent / "c"
 
@@ -350,17 +351,10 @@ def run_c(compiled, adc_sin, adc_cos, i_fb, v_cmd, state=None, opt="O2", record=
     RuntimeError
         No C compiler, or the build failed.
     """
-    n_s = int(compiled.params["n_samples"])
-    adc_sin = np.ascontiguousarray(adc_sin, dtype=np.int32).reshape(-1, n_s)
-    adc_cos = np.ascontiguousarray(adc_cos, dtype=np.int32).reshape(-1, n_s)
+    adc_sin, adc_cos, i_fb, v_cmd = firmware_inputs(
+        compiled, adc_sin, adc_cos, i_fb, v_cmd, "run_c"
+    )
     n = adc_sin.shape[0]
-    i_fb = np.ascontiguousarray(i_fb, dtype=np.int32)
-    v_cmd = np.ascontiguousarray(v_cmd, dtype=np.int64)
-    if adc_cos.shape[0] != n or i_fb.shape[0] != n or v_cmd.shape[0] != n:
-        raise ValueError(
-            f"run_c: input lengths differ: adc_sin {n}, adc_cos {adc_cos.shape[0]}, "
-            f"i_fb {i_fb.shape[0]}, v_cmd {v_cmd.shape[0]}; all must be n_isr"
-        )
     if state is None:
         state = new_state()
     lib = load(opt)

@@ -20,6 +20,7 @@ import numpy as np
 from numba import njit
 
 from firmware_model.registers import FAULT_AMP_HIGH, FAULT_AMP_LOW, FAULT_TRACKING, STATE_FIELDS
+from firmware_model.runner import firmware_inputs
 
 REF_STATE_DTYPE = np.dtype([(f[0], np.float64) for f in STATE_FIELDS])
 
@@ -198,11 +199,9 @@ def _run_reference_kernel(s, p, q, adc_sin, adc_cos, i_fb, v_cmd, out):
 
 def run_reference(compiled, adc_sin, adc_cos, i_fb, v_cmd, state=None):
     """The float twin over the same inputs as ``runner.run_firmware``; returns (trace, state)."""
-    n_s = int(compiled.params["n_samples"])
-    adc_sin = np.ascontiguousarray(adc_sin, dtype=np.int32).reshape(-1, n_s)
-    adc_cos = np.ascontiguousarray(adc_cos, dtype=np.int32).reshape(-1, n_s)
-    i_fb = np.ascontiguousarray(i_fb, dtype=np.int32)
-    v_cmd = np.ascontiguousarray(v_cmd, dtype=np.int64)
+    adc_sin, adc_cos, i_fb, v_cmd = firmware_inputs(
+        compiled, adc_sin, adc_cos, i_fb, v_cmd, "run_reference"
+    )
     if state is None:
         state = new_reference_state()
     out = np.zeros(adc_sin.shape[0], REF_STATE_DTYPE)

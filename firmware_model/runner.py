@@ -42,6 +42,26 @@ def _run_kernel_last(s, p, adc_sin, adc_cos, i_fb, v_cmd, tables):
         isr(s, p, adc_sin[k], adc_cos[k], i_fb[k], v_cmd[k], tables)
 
 
+def firmware_inputs(compiled, adc_sin, adc_cos, i_fb, v_cmd, caller):
+    """The ISR inputs as the runners (numba, float twin, C) and the vector writer take them:
+    C-contiguous int32 codes of shape (n_isr, N), int32 current, int64 velocity command.
+    Raises ValueError (naming ``caller``) when the lengths differ.  Values outside the
+    dtypes wrap as numpy's conversion does (identically for every runner)."""
+    n_s = int(compiled.params["n_samples"])
+    adc_sin = np.ascontiguousarray(adc_sin, dtype=np.int32).reshape(-1, n_s)
+    adc_cos = np.ascontiguousarray(adc_cos, dtype=np.int32).reshape(-1, n_s)
+    i_fb = np.ascontiguousarray(i_fb, dtype=np.int32).reshape(-1)
+    v_cmd = np.ascontiguousarray(v_cmd, dtype=np.int64).reshape(-1)
+    n = adc_sin.shape[0]
+    for name, a in (("adc_cos", adc_cos), ("i_fb", i_fb), ("v_cmd", v_cmd)):
+        if a.shape[0] != n:
+            raise ValueError(
+                f"{caller}: input lengths differ: {name} has {a.shape[0]} ISRs, adc_sin has "
+                f"{n}; all inputs must have one row per ISR"
+            )
+    return adc_sin, adc_cos, i_fb, v_cmd
+
+
 def run_firmware(compiled, adc_sin, adc_cos, i_fb, v_cmd, state=None, record=True):
     """Run ``len(adc_sin)`` ISRs.
 
@@ -69,17 +89,10 @@ def run_firmware(compiled, adc_sin, adc_cos, i_fb, v_cmd, state=None, record=Tru
         Input lengths differ, or a parameter or state register is outside the range the
         firmware supports (``firmware_model.checks``; the C twin refuses the same).
     """
-    n_s = int(compiled.params["n_samples"])
-    adc_sin = np.ascontiguousarray(adc_sin, dtype=np.int32).reshape(-1, n_s)
-    adc_cos = np.ascontiguousarray(adc_cos, dtype=np.int32).reshape(-1, n_s)
+    adc_sin, adc_cos, i_fb, v_cmd = firmware_inputs(
+        compiled, adc_sin, adc_cos, i_fb, v_cmd, "run_firmware"
+    )
     n = adc_sin.shape[0]
-    i_fb = np.ascontiguousarray(i_fb, dtype=np.int32)
-    v_cmd = np.ascontiguousarray(v_cmd, dtype=np.int64)
-    if adc_cos.shape[0] != n or i_fb.shape[0] != n or v_cmd.shape[0] != n:
-        raise ValueError(
-            f"run_firmware: input lengths differ: adc_sin {n}, adc_cos {adc_cos.shape[0]}, "
-            f"i_fb {i_fb.shape[0]}, v_cmd {v_cmd.shape[0]}; all must be n_isr"
-        )
     check_params(compiled.params)
     if state is None:
         state = new_state()

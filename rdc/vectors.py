@@ -31,6 +31,7 @@ from dataclasses import asdict, is_dataclass
 import numpy as np
 
 from firmware_model.registers import PARAM_DTYPE, STATE_DTYPE, new_state
+from firmware_model.runner import firmware_inputs
 
 FORMAT = "rdc-fw-vectors"
 VERSION = 1
@@ -40,19 +41,7 @@ CSV_FILES = ("params.csv", "tables.csv", "state0.csv", "inputs.csv", "trace.csv"
 
 def _inputs(compiled, adc_sin, adc_cos, i_fb, v_cmd):
     """The inputs converted exactly as ``runner.run_firmware`` converts them."""
-    n_s = int(compiled.params["n_samples"])
-    adc_sin = np.ascontiguousarray(adc_sin, dtype=np.int32).reshape(-1, n_s)
-    adc_cos = np.ascontiguousarray(adc_cos, dtype=np.int32).reshape(-1, n_s)
-    i_fb = np.ascontiguousarray(i_fb, dtype=np.int32).reshape(-1)
-    v_cmd = np.ascontiguousarray(v_cmd, dtype=np.int64).reshape(-1)
-    n = adc_sin.shape[0]
-    for name, a in (("adc_cos", adc_cos), ("i_fb", i_fb), ("v_cmd", v_cmd)):
-        if a.shape[0] != n:
-            raise ValueError(
-                f"write_vectors: {name} has {a.shape[0]} ISRs, adc_sin has {n}; all inputs "
-                "must have one row per ISR"
-            )
-    return adc_sin, adc_cos, i_fb, v_cmd
+    return firmware_inputs(compiled, adc_sin, adc_cos, i_fb, v_cmd, "write_vectors")
 
 
 def _write_csv(path, header, rows):
