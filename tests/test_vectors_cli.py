@@ -1,7 +1,10 @@
 """``rdc-emu vectors``: a closed-loop run's firmware inputs and registers, replayable."""
 
+import subprocess
+
 import numpy as np
 
+from firmware_model import ctwin
 from firmware_model.runner import run_firmware
 from rdc import scenario as scn
 from rdc.cli import main
@@ -32,6 +35,10 @@ def test_vectors_replay_through_the_numba_runner(tmp_path):
         assert np.array_equal(tr[name], v["trace"][name]), name
     # the closed loop did something: current and disturbance estimate moved
     assert np.any(v["trace"]["i_cmd"] != 0) and np.any(v["trace"]["a_dist"] != 0)
+    # and the C build replays the same directory bit for bit (what a firmware team runs)
+    run = subprocess.run([str(ctwin.build_replay()), str(out)], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert "320 ISRs" in run.stdout
 
 
 def test_vectors_bad_input_writes_nothing(tmp_path, capsys):
