@@ -359,15 +359,15 @@ def compile_params(cfg):
         not (m_ph == 1 and n == 2),
         "adc.samples_per_isr",
         n,
-        "1, 4, 8 or 16 when isr_hz == excitation_hz (two samples a whole carrier period apart "
-        "are not an orthogonal set: sum sin^2 depends on the phase)",
+        "1, 4, 8 or 16 when run.isr_hz == resolver.excitation_hz (two samples a whole carrier "
+        "period apart are not an orthogonal set: sum sin^2 depends on the phase)",
     )
     _need(
         m_ph <= 2,
         "resolver.excitation_hz",
         cfg.excitation_hz,
-        "isr_hz / excitation_hz of 1 or 2: every ISR must see a carrier peak (one sample) or "
-        "half a carrier period (several samples)",
+        "run.isr_hz / resolver.excitation_hz of 1 or 2: every ISR must see a carrier peak "
+        "(one sample) or half a carrier period (several samples)",
     )
     _need(
         0 < cfg.current_limit_a <= ifs,

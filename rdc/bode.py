@@ -1,14 +1,13 @@
 """``rdc-emu bode`` and ``rdc-emu tune``: measured frequency responses with analytic overlays."""
 
 import csv
-import math
 import os
 
 import numpy as np
 
 from rdc import freqresp as fr
 from rdc import scenario as scn
-from rdc.output import atomic_dir, write_json
+from rdc.output import atomic_dir, check_out_dir, write_json
 from rdc.plots import bode_plot
 from rdc.simulate import build
 
@@ -55,7 +54,22 @@ def analytic_overlays(sc, response, f):
                 loop if response == "velocity-open" else closed,
             )
         )
+    elif response in ("sensor-velocity", "velocity-estimate"):
+        # V_O is the forward difference of P_RD: (z - 1)/(sT) times the position response
+        T = 1.0 / isr
+        w = 2j * np.pi * f
+        fwd = (np.exp(w * T) - 1.0) / (w * T)
+        kii = g["kii"] if sc["firmware"]["rdc"] == "observer" else 0.0
+        if response == "sensor-velocity" or sc["firmware"]["rdc"] == "traditional":
+            hp = fr.discrete_tracking_response(f, g["kp"], g["ki"], kii, isr)
+            out.append(("implemented tracking loop x forward difference", hp * fwd))
+        else:
+            out.append(("forward difference only (feed-forward carries the current)", fwd))
     return out
+
+
+def _f(v, spec=".4g", none="-"):
+    return none if v is None else format(v, spec)
 
 
 def bode_command(path, response, f_from, f_to, points, out_dir, overrides, progress=None):
@@ -70,18 +84,23 @@ def bode_command(path, response, f_from, f_to, points, out_dir, overrides, progr
         raise scn.ScenarioError("--points", points, "an integer >= 2")
     if response not in fr.RESPONSES:
         raise scn.ScenarioError("--response", response, f"one of {', '.join(fr.RESPONSES)}")
+    check_out_dir(out_dir)
     build(sc)  # validate before measuring
     f = np.geomspace(f_from, f_to, points)
-    r = fr.measure(sc, response, f, progress=_bar(progress))
-    h = r["h"]
+    r = fr.measure(sc, response, f, progress=_bar(progress), check=True)
+    h, ok = r["h"], r["reliable"]
     info = {
         "response": response,
-        "estimator": "sine dwell, least-squares fit per frequency",
+        "estimator": "sine dwell, least-squares fit per frequency; each point measured "
+        "again at half the excitation: reliable if the response changes by <= 10 %",
         "f_hz": f.tolist(),
         "mag_db": fr.db(h).tolist(),
         "phase_deg": fr.phase_deg(h).tolist(),
+        "rel_change_at_half_excitation": r["rel_err"].tolist(),
+        "reliable": ok.tolist(),
     }
-    curves = [("measured (emulator)", h, "o-")]
+    name = {"stiffness": "T_D / omega (dB re 1 Nm s/rad)"}.get(response, "measured (emulator)")
+    curves = [(name, f, h, "o-", ok)]
     for label, ha in analytic_overlays(sc, response, f):
         curves.append((label, ha, "--"))
         info.setdefault("analytic", {})[label] = {
@@ -89,14 +108,14 @@ def bode_command(path, response, f_from, f_to, points, out_dir, overrides, progr
             "phase_deg": fr.phase_deg(ha).tolist(),
         }
     if response == "velocity-open":
-        fc, pm, gm = fr.margins(f, h)
+        fc, pm, gm = fr.margins(f, h, ok)
         info.update(crossover_hz=fc, phase_margin_deg=pm, gain_margin_db=gm)
     if "h2" in r:
         info["td_est_over_td_mag_db"] = fr.db(r["h2"]).tolist()
         info["td_est_over_td_phase_deg"] = fr.phase_deg(r["h2"]).tolist()
-        curves.append(("td_est / td", r["h2"], "s-"))
-    if response.startswith("sensor") or response == "velocity-closed":
-        info["minus_3db_hz"] = fr.minus_3db_hz(f, h)
+        curves.append(("td_est / td (dB re 1)", f, r["h2"], "s-", ok))
+    if response.startswith("sensor") or response in ("velocity-closed", "velocity-estimate"):
+        info["minus_3db_hz"] = fr.minus_3db_hz(f[ok], h[ok]) if ok.sum() >= 2 else None
     info["gains"] = build(sc).compiled.gains
     title = (
         f"{response}: {sc['firmware']['rdc']} RDC, bandwidth {sc['firmware']['bandwidth_hz']:g} Hz"
@@ -105,11 +124,16 @@ def bode_command(path, response, f_from, f_to, points, out_dir, overrides, progr
         with open(os.path.join(tmp, "bode.csv"), "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(
-                ["f_hz", "mag_db", "phase_deg"]
+                ["f_hz", "mag_db", "phase_deg", "reliable"]
                 + (["h2_mag_db", "h2_phase_deg"] if "h2" in r else [])
             )
             for i in range(len(f)):
-                row = [f"{f[i]:.6g}", f"{info['mag_db'][i]:.6g}", f"{info['phase_deg'][i]:.6g}"]
+                row = [
+                    f"{f[i]:.6g}",
+                    f"{info['mag_db'][i]:.6g}",
+                    f"{info['phase_deg'][i]:.6g}",
+                    int(ok[i]),
+                ]
                 if "h2" in r:
                     row += [
                         f"{info['td_est_over_td_mag_db'][i]:.6g}",
@@ -117,12 +141,18 @@ def bode_command(path, response, f_from, f_to, points, out_dir, overrides, progr
                     ]
                 w.writerow(row)
         write_json(os.path.join(tmp, "bode.json"), info)
-        bode_plot(f, curves, title, os.path.join(tmp, "bode.png"))
+        ylabel = "magnitude [dB]" if response != "stiffness" else "magnitude [dB] (see legend)"
+        bode_plot(f, curves, title, os.path.join(tmp, "bode.png"), ylabel=ylabel)
     print(f"rdc-emu bode {response} -> {out_dir}/")
     for k in ("minus_3db_hz", "crossover_hz", "phase_margin_deg", "gain_margin_db"):
         if k in info:
-            v = info[k]
-            print(f"  {k:<18} {'-' if v is None else f'{v:.4g}'}")
+            print(f"  {k:<18} {_f(info[k])}")
+    n_bad = int((~ok).sum())
+    if n_bad:
+        print(
+            f"  {n_bad} of {len(f)} points unreliable (quantisation-limited; hollow in the "
+            "plot, excluded from the margins)"
+        )
     return 0
 
 
@@ -130,35 +160,46 @@ def tune_command(path, phase_margin, out_dir, overrides, progress=None):
     sc = scn.load(path, overrides)
     if not (0 < phase_margin < 90):
         raise scn.ScenarioError("--phase-margin", phase_margin, "0 < degrees < 90")
+    check_out_dir(out_dir)
     build(sc)
     r = fr.tune_velocity_gain(sc, phase_margin, progress=_bar(progress))
-    res = {k: r[k] for k in ("kvp", "crossover_hz", "phase_margin_deg", "measured")}
+    keys = ("kvp", "crossover_hz", "phase_margin_deg", "measured", "analytic", "at_rest")
+    res = {k: r[k] for k in keys}
     res["rdc"] = sc["firmware"]["rdc"]
     res["velocity_kvi"] = sc["firmware"]["velocity_kvi"]
+    g = dict(build(sc).compiled.gains)
+    g["velocity_kvp"] = r["kvp"]
+    la, _, _ = fr.velocity_loop_model(sc, r["f"], g)
     with atomic_dir(out_dir) as tmp:
         write_json(os.path.join(tmp, "tune.json"), res)
         bode_plot(
             r["f"],
             [
-                ("open loop at the scenario's KVP", r["L0"], "o-"),
-                (f"open loop at KVP = {r['kvp']:.4g} A s/rad", r["L"], "s-"),
+                ("open loop at the scenario's KVP", r["f"], r["L0"], "o-", r["reliable0"]),
+                (f"open loop at KVP = {r['kvp']:.4g} A s/rad", r["f"], r["L"], "s-", r["reliable"]),
+                ("analytic model at the tuned KVP", la, "--"),
             ],
             f"velocity open loop, {sc['firmware']['rdc']} RDC: tuned for "
             f"{phase_margin:g} deg phase margin",
             os.path.join(tmp, "tune.png"),
         )
-    m = r["measured"]
+    m, a, q = r["measured"], r["analytic"], r["at_rest"]
     print(f"rdc-emu tune ({sc['firmware']['rdc']} RDC, phase margin {phase_margin:g} deg)")
     print(
         f"  velocity_kvp        {r['kvp']:.4g} A s/rad  (velocity_kvi {res['velocity_kvi']:g} 1/s)"
     )
     print(
         f"  crossover           {r['crossover_hz']:.4g} Hz predicted, "
-        f"{m['crossover_hz']:.4g} Hz measured"
+        f"{_f(m['crossover_hz'])} Hz measured, {_f(a['crossover_hz'])} Hz analytic"
     )
-    pmm = m["phase_margin_deg"]
-    print(f"  phase margin        {'-' if pmm is None else f'{pmm:.3g}'} deg measured")
-    gm = m["gain_margin_db"]
-    print(f"  gain margin         {'-' if gm is None else f'{gm:.3g}'} dB measured")
-    _ = math
+    print(
+        f"  phase margin        {_f(m['phase_margin_deg'], '.3g')} deg measured, "
+        f"{_f(a['phase_margin_deg'], '.3g')} deg analytic"
+    )
+    gm_m = _f(m["gain_margin_db"], ".3g", f"not reached below {m['reliable_up_to_hz']:.4g} Hz")
+    print(f"  gain margin         {gm_m} (measured), {_f(a['gain_margin_db'], '.3g')} dB analytic")
+    print(
+        f"  at rest             speed noise {q['speed_noise_rpm_rms']:.3g} rpm rms, "
+        f"{q['current_limit_events']} ISRs at the current limit in 0.1 s"
+    )
     return 0

@@ -41,6 +41,24 @@ RESPONSES = (
 )
 
 
+# A point is reliable when measuring it again at half the excitation changes the response
+# by at most 25 %: the half-excitation run has twice the relative noise, so the full one
+# is then within about 1 dB / 7 deg; beyond that the motion is down at the angle
+# quantisation (or the loop is not linear).  Unreliable points are drawn hollow; the
+# margins and the tuning use the range up to the first two unreliable points in a row.
+RELIABLE = 0.25
+
+
+def reliable_end(ok):
+    """Index one past the reliable range: the first of two consecutive unreliable points
+    (a lone outlier is skipped over), or len(ok)."""
+    ok = np.asarray(ok, bool)
+    for i in range(1, len(ok)):
+        if not ok[i] and (i + 1 == len(ok) or not ok[i + 1]):
+            return i
+    return len(ok)
+
+
 def fit_phasor(t, y, f):
     """Least-squares phasor of ``y`` at frequency ``f``: complex ``b + j a`` for
     ``y ~ c + a sin(wt) + b cos(wt)`` (so ``A sin(wt + phi)`` gives ``A e^{j phi}``)."""
@@ -92,7 +110,36 @@ DEFAULT_AMPLITUDE = {
 }
 
 
-def measure(sc, response, freqs, amplitude=None, settle_s=0.02, progress=None):
+def _dwell(base, response, f, amp, settle_s):
+    """One sine dwell at ``f``: (response, td_est/td or None)."""
+    settle, window = _dwell_times(f, settle_s)
+    s = {k: dict(v) for k, v in base.items()}
+    for sec, key, val in _overrides_for(response, f, amp):
+        s[sec][key] = val
+    s["run"]["duration_s"] = settle + window
+    s["run"]["decimate"] = 1
+    s = scn.loads(_to_toml(s))  # re-validate the derived scenario
+    tr = simulate(build(s), record_regs=False).trace
+    m = tr["t"] >= tr["t"][-1] - window + 0.5 / s["run"]["isr_hz"]
+    t = tr["t"][m]
+
+    def ph(name):
+        return fit_phasor(t, tr[name][m], f)
+
+    if response == "sensor-position":
+        return ph("p_est") / ph("theta"), None
+    if response in ("sensor-velocity", "velocity-estimate"):
+        return ph("v_est") / ph("omega"), None
+    if response == "velocity-closed":
+        return ph("omega") / ph("v_cmd"), None
+    if response == "velocity-open":
+        tv = ph("v_est") / ph("v_cmd")
+        return tv / (1.0 - tv), None
+    td = ph("td")
+    return td / ph("omega"), ph("td_est") / td
+
+
+def measure(sc, response, freqs, amplitude=None, settle_s=0.02, progress=None, check=False):
     """Sine-dwell frequency response of ``response`` at ``freqs`` [Hz] through the emulator.
 
     Parameters
@@ -108,11 +155,14 @@ def measure(sc, response, freqs, amplitude=None, settle_s=0.02, progress=None):
         [Nm] (stiffness); defaults in DEFAULT_AMPLITUDE.
     settle_s : float >= 0
         Minimum settling time before the fit window [s].
+    check : bool
+        Measure every point again at half the excitation and report ``rel_err``
+        (relative change of the response) and ``reliable`` (``rel_err <= RELIABLE``).
 
     Returns
     -------
-    dict with ``f`` [Hz], ``h`` (complex response), and for stiffness ``h2``
-    (td_est / td).
+    dict with ``f`` [Hz], ``h`` (complex response), for stiffness ``h2``
+    (td_est / td), and with ``check`` ``rel_err`` and ``reliable``.
     """
     if response not in RESPONSES:
         raise scn.ScenarioError("--response", response, f"one of {', '.join(RESPONSES)}")
@@ -131,7 +181,7 @@ def measure(sc, response, freqs, amplitude=None, settle_s=0.02, progress=None):
         # Keep the current well inside its limit: |i| <= KVP |S| |v_cmd| with a sensitivity
         # peak |S| <= 2, at most a quarter of the limit, so the loop stays linear.
         fw = sc["firmware"]
-        lim_rad_s = 0.25 * fw["current_limit_a"] / (2.0 * fw["velocity_kvp"])
+        lim_rad_s = 0.5 * fw["current_limit_a"] / (1.5 * fw["velocity_kvp"])
         amp = min(amp, lim_rad_s * 30.0 / math.pi)
     base = {k: dict(v) for k, v in sc.items()}
     if response.startswith("sensor"):
@@ -140,43 +190,24 @@ def measure(sc, response, freqs, amplitude=None, settle_s=0.02, progress=None):
         )
     else:
         base.pop("motion", None)
-    hs, h2s = [], []
+    hs, h2s, rels = [], [], []
     for i, f in enumerate(freqs):
-        settle, window = _dwell_times(f, settle_s)
-        s = {k: dict(v) for k, v in base.items()}
         a_f = amps[i] if amps is not None else amp
-        for sec, key, val in _overrides_for(response, float(f), a_f):
-            s[sec][key] = val
-        s["run"]["duration_s"] = settle + window
-        s["run"]["decimate"] = 1
-        s = scn.loads(_to_toml(s))  # re-validate the derived scenario
-        res = simulate(build(s), record_regs=False)
-        tr = res.trace
-        m = tr["t"] >= tr["t"][-1] - window + 0.5 / s["run"]["isr_hz"]
-        t = tr["t"][m]
-
-        def ph(name, t=t, m=m, f=f, tr=tr):
-            return fit_phasor(t, tr[name][m], f)
-
-        if response == "sensor-position":
-            h = ph("p_est") / ph("theta")
-        elif response == "sensor-velocity":
-            h = ph("v_est") / ph("omega")
-        elif response == "velocity-closed":
-            h = ph("omega") / ph("v_cmd")
-        elif response == "velocity-estimate":
-            h = ph("v_est") / ph("omega")
-        elif response == "velocity-open":
-            tv = ph("v_est") / ph("v_cmd")
-            h = tv / (1.0 - tv)
-        else:
-            td = ph("td")
-            h = td / ph("omega")
-            h2s.append(ph("td_est") / td)
+        h, h2 = _dwell(base, response, float(f), a_f, settle_s)
+        if check:
+            # Repeat at half the excitation: a linear, well-measured point gives the same
+            # response; angle quantisation (too little motion) or saturation does not.
+            h_half, _ = _dwell(base, response, float(f), 0.5 * a_f, settle_s)
+            rels.append(float(abs(h - h_half) / max(abs(h), 1e-300)))
         hs.append(h)
+        if h2 is not None:
+            h2s.append(h2)
         if progress is not None:
             progress(i + 1, len(freqs))
     out = {"f": np.asarray(freqs, float), "h": np.array(hs)}
+    if check:
+        out["rel_err"] = np.array(rels)
+        out["reliable"] = out["rel_err"] <= RELIABLE
     if h2s:
         out["h2"] = np.array(h2s)
     return out
@@ -220,9 +251,14 @@ def phase_deg(h):
     return np.degrees(np.unwrap(np.angle(h)))
 
 
-def margins(f, h):
+def margins(f, h, reliable=None):
     """Crossover frequency [Hz], phase margin [deg] and gain margin [dB] of an open loop
-    sampled at ``f`` (log-linear interpolation between samples); None where absent."""
+    sampled at ``f`` (log-linear interpolation between samples); None where absent.
+    With ``reliable`` (mask) only the points before the first two unreliable ones in a row
+    are used (``reliable_end``)."""
+    if reliable is not None:
+        end = reliable_end(reliable)
+        f, h = np.asarray(f)[:end], np.asarray(h)[:end]
     mag = db(h)
     ph = phase_deg(h)
     fc = pm = gm = None
@@ -287,15 +323,18 @@ def tune_velocity_gain(sc, phase_margin_deg, freqs=None, progress=None):
     if freqs is None:
         freqs = np.geomspace(20.0, 1000.0, 40)
     kvp0 = sc["firmware"]["velocity_kvp"]
-    r0 = measure(sc, "velocity-open", freqs, progress=progress)
+    r0 = measure(sc, "velocity-open", freqs, progress=progress, check=True)
+    ok0 = r0["reliable"]
+    end = reliable_end(ok0)
     f, l0 = r0["f"], r0["h"]
     pm = 180.0 + phase_deg(l0)
-    below = np.flatnonzero(pm < phase_margin_deg)
+    below = np.flatnonzero(pm[:end] < phase_margin_deg)
     if below.size == 0 or below[0] == 0:
         raise scn.ScenarioError(
             "--phase-margin",
             phase_margin_deg,
-            f"a phase margin reached between {f[0]:g} and {f[-1]:g} Hz",
+            f"a phase margin reached between {f[0]:g} and {f[end - 1]:g} Hz, where the "
+            "open loop is measured reliably",
         )
     i = below[0] - 1
     u = (pm[i] - phase_margin_deg) / (pm[i] - pm[i + 1])
@@ -304,16 +343,41 @@ def tune_velocity_gain(sc, phase_margin_deg, freqs=None, progress=None):
     kvp = kvp0 / mag
     sc2 = {k: dict(v) for k, v in sc.items()}
     sc2["firmware"]["velocity_kvp"] = float(kvp)
-    r1 = measure(sc2, "velocity-open", freqs, progress=progress)
-    fc1, pm1, gm1 = margins(r1["f"], r1["h"])
+    r1 = measure(sc2, "velocity-open", freqs, progress=progress, check=True)
+    fc1, pm1, gm1 = margins(r1["f"], r1["h"], r1["reliable"])
+    ok1 = r1["reliable"]
+    f_rel = float(f[reliable_end(ok1) - 1])
+    # The analytic loop at the tuned gain, on a fine grid to Nyquist: its gain margin
+    # where the measurement cannot reach.
+    g2 = dict(build(scn.loads(_to_toml(sc2))).compiled.gains)
+    fa = np.geomspace(f[0], 0.49 * sc["run"]["isr_hz"], 400)
+    la, _, _ = velocity_loop_model(sc2, fa, g2)
+    fca, pma, gma = margins(fa, la)
+    # What the tuned gain costs in operation: speed noise and current limiting at rest.
+    quiet = scn.loads(_to_toml(sc2), ["command.kind=none", "run.duration_s=0.1"])
+    run = simulate(build(quiet), record_regs=False)
+    late = run.trace["t"] >= 0.05
+    noise_rpm = float(np.sqrt(np.mean(run.trace["omega"][late] ** 2)) * 30.0 / math.pi)
     return {
         "kvp": float(kvp),
         "crossover_hz": fc,
         "phase_margin_deg": phase_margin_deg,
-        "measured": {"crossover_hz": fc1, "phase_margin_deg": pm1, "gain_margin_db": gm1},
+        "measured": {
+            "crossover_hz": fc1,
+            "phase_margin_deg": pm1,
+            "gain_margin_db": gm1,
+            "reliable_up_to_hz": f_rel,
+        },
+        "analytic": {"crossover_hz": fca, "phase_margin_deg": pma, "gain_margin_db": gma},
+        "at_rest": {
+            "speed_noise_rpm_rms": noise_rpm,
+            "current_limit_events": int(run.fw_state["sat_cur"]),
+        },
         "f": f,
         "L0": l0,
         "L": r1["h"],
+        "reliable0": ok0,
+        "reliable": ok1,
     }
 
 

@@ -25,6 +25,23 @@ def atomic_dir(out_dir):
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+def check_out_dir(out_dir):
+    """Raise ScenarioError (exit 2) before any work if ``out_dir`` cannot be the output
+    directory: an existing non-directory, or a parent that is a file."""
+    from rdc.scenario import ScenarioError
+
+    p = os.path.abspath(out_dir)
+    if os.path.exists(p) and not os.path.isdir(p):
+        raise ScenarioError("--out", out_dir, "a directory (this path exists and is a file)")
+    parent = os.path.dirname(p)
+    while parent and not os.path.exists(parent):
+        parent = os.path.dirname(parent)
+    if parent and not os.path.isdir(parent):
+        raise ScenarioError("--out", out_dir, f"a path whose parent {parent} is a directory")
+    if parent and not os.access(parent, os.W_OK):
+        raise ScenarioError("--out", out_dir, f"a writable location ({parent} is not)")
+
+
 def _default(o):
     import numpy as np
 

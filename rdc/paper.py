@@ -7,7 +7,7 @@ report and the acceptance tests cannot disagree.
 The representative servo (the default scenario, ``rdc-emu defaults``): a motor of
 2 kg cm^2 (J = 2e-4 kg m^2) with K_T = 0.5 Nm/A, a 2 kHz current loop, a 20 A
 power stage, 16 kHz ISR, 1-speed resolver at 8 kHz excitation, 12-bit ADC, RDC
-bandwidth 600 Hz (the industry default, brief section 7), velocity loop
+bandwidth 600 Hz (the Kollmorgen/Beckhoff default), velocity loop
 KVP = 0.25 A s/rad, KVI = 100 1/s (crossover about 100 Hz).  Claims that need
 other settings list their overrides in ``SCENARIOS`` (the report's Scenarios section).
 """
@@ -22,7 +22,7 @@ import numpy as np
 from rdc import freqresp as fr
 from rdc import scenario as scn
 from rdc.metrics import step_metrics
-from rdc.output import atomic_dir, write_json
+from rdc.output import atomic_dir, check_out_dir, write_json
 from rdc.plots import bode_plot, time_plot
 from rdc.simulate import build, simulate
 
@@ -40,6 +40,11 @@ SCENARIOS = {
         "run.duration_s=0.06",
         "command.start_s=0.005",
     ],
+    # C3: a 16-bit resolver interface (as the AD2S1210's 16-bit mode), so that the open
+    # loop can be measured reliably up to 2.5 kHz, where the observer's crossover lies:
+    # with 12 bits the rotor's motion at the excitation the current limit allows falls
+    # below the angle resolution above about 400 Hz.
+    "margins": ["adc.bits=16"],
     # C6: constant acceleration (a 20000 rpm/s ramp) with a feed-forward 50 % high.
     "ramp": [
         "command.kind=velocity_ramp",
@@ -68,12 +73,43 @@ def _run(*overrides):
     return model, simulate(model, record_regs=False).trace
 
 
+# Why each threshold is what it is (rendered in report.md beside the result).
+REASONS = {
+    "C1": "1 dB and 5 deg up to 1 kHz are the acceptance limits of the issue: the firmware "
+    "integrates at the ISR rate, so a 600 Hz loop at 16 kHz can only approximate the "
+    "continuous equation (1); the documented delay removes its first-order part.  The "
+    "measured gain error (0.96 dB at 1 kHz) is close to the limit: that is the "
+    "discretisation, not measurement noise (the measurement equals the implemented "
+    "discrete loop to 0.05 dB, tests/test_freqresp.py).",
+    "C2": "The industry default (Kollmorgen/Beckhoff MRESBW 600 Hz); 10 % is the issue's "
+    "tolerance.  The placement solves for -3 dB of the implemented loop, so the residual "
+    "is measurement interpolation on the log grid.",
+    "C3": "The paper's ratio is about 200/125 = 1.6; 'clearly higher' is taken as at least "
+    "1.4.  Both loops are tuned to the same 45 deg phase margin; their gain margins are "
+    "reported beside.",
+    "C4": "Ringing: at least 25 % overshoot and 1.5 cycles around the final value (counted "
+    "with a 5 % hysteresis so that noise is not counted); no ringing: at most 10 % and "
+    "half a cycle.",
+    "C5": "(K_T/J)_est is scaled by 0.8, 1.2 and 3 (the ratios in the table).  Little effect: "
+    "the true speed stays within 10 % of the 200 rpm step of the exact-estimate run; "
+    "visibly degraded: at least 20 % and three times the 20 % case.",
+    "C6": "Without K_IIRD the type-II loop must hold a constant error e = excess / K_I to "
+    "cancel the feed-forward's excess acceleration; the measured offset must match that "
+    "prediction within 5 % and vanish (below 5 % of it) with K_IIRD.",
+    "C7": "3 dB is the usual bandwidth criterion; the claim's 'above 200 Hz' is tested at "
+    "200 Hz and the measured range is reported (the sweep stops at 600 Hz, the RDC "
+    "bandwidth).  A twofold smaller speed deviation after the load step is the issue's "
+    "criterion for 'improves dynamic stiffness'.",
+}
+
+
 def _result(cid, claim, measured, threshold, passed, detail, figures=()):
     return {
         "id": cid,
         "claim": claim,
         "measured": measured,
         "threshold": threshold,
+        "reason": REASONS[cid],
         "passed": bool(passed),
         "detail": detail,
         "figures": list(figures),
@@ -151,8 +187,10 @@ def claim_c1_c2(out_dir=None):
 def claim_c3(out_dir=None, phase_margin=45.0):
     """C3: at the same phase margin the observer allows a clearly higher crossover."""
     res = {}
+    freqs = np.geomspace(20.0, 2500.0, 48)
     for mode in ("traditional", "observer"):
-        res[mode] = fr.tune_velocity_gain(_sc(f"firmware.rdc={mode}"), phase_margin)
+        sc = _sc(f"firmware.rdc={mode}", *SCENARIOS["margins"])
+        res[mode] = fr.tune_velocity_gain(sc, phase_margin, freqs=freqs)
     ft = res["traditional"]["measured"]["crossover_hz"]
     fo = res["observer"]["measured"]["crossover_hz"]
     ratio = fo / ft if ft and fo else None
@@ -168,6 +206,9 @@ def claim_c3(out_dir=None, phase_margin=45.0):
             "kvp_observer": res["observer"]["kvp"],
             "phase_margin_traditional_deg": res["traditional"]["measured"]["phase_margin_deg"],
             "phase_margin_observer_deg": res["observer"]["measured"]["phase_margin_deg"],
+            "gain_margin_traditional_db": res["traditional"]["measured"]["gain_margin_db"],
+            "gain_margin_observer_db": res["observer"]["measured"]["gain_margin_db"],
+            "gain_margin_observer_analytic_db": res["observer"]["analytic"]["gain_margin_db"],
         },
         {"phase_margin_deg": phase_margin, "min_ratio": 1.4},
         ratio is not None and ratio >= 1.4,
@@ -254,7 +295,7 @@ def claim_c5(out_dir=None):
     out = _result(
         "C5",
         "(K_T/J) errors of about 20 % have little effect; large errors degrade",
-        {"max_speed_deviation_of_step": {str(k): v for k, v in devs.items()}},
+        {"max_speed_deviation_of_step_by_kt_over_j_ratio": {str(k): v for k, v in devs.items()}},
         {"20pct": "<= 0.10", "3x": ">= 0.20 and >= 3x the 20 % case"},
         passed,
         "observer, C4's step; deviation of the true speed from the exact-estimate run, "
@@ -409,6 +450,7 @@ CLAIMS = (claim_c1_c2, claim_c3, claim_c4, claim_c5, claim_c6, claim_c7)
 
 
 def run_paper(out_dir, stream=sys.stderr):
+    check_out_dir(out_dir)
     results = []
     t0 = time.perf_counter()
     with atomic_dir(out_dir) as tmp:
@@ -470,6 +512,7 @@ def report_markdown(results, wall):
     out.append("")
     for r in results:
         out += [f"## {r['id']}", "", r["claim"] + ".", "", r["detail"] + ".", ""]
+        out += [f"Threshold: {r['reason']}", ""]
         for fig in r["figures"]:
             out += [f"![{r['id']}]({fig})", ""]
     out += [

@@ -15,12 +15,17 @@ def run_plot(trace, title, path):
     t = trace["t"] * 1e3
     fig, ax = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     ax[0].plot(t, trace["v_cmd"] * RPM, "k--", lw=1, label="command")
-    ax[0].plot(t, trace["omega"] * RPM, lw=1.2, label="true speed")
-    ax[0].plot(t, trace["v_est"] * RPM, lw=0.8, alpha=0.8, label="firmware estimate")
+    ax[0].plot(t, trace["v_est"] * RPM, lw=0.8, alpha=0.7, label="firmware estimate v_est")
+    ax[0].plot(t, trace["omega"] * RPM, lw=1.4, label="true speed omega", zorder=3)
     ax[0].set_ylabel("speed [rpm]")
     ax[0].legend(loc="best", fontsize=8)
     ax[1].plot(t, trace["iq_cmd"], lw=0.8, label="i_q command")
     ax[1].plot(t, trace["iq"], lw=1.2, label="i_q")
+    if abs(trace["td"]).max() > 0:
+        tw = ax[1].twinx()
+        tw.plot(t, trace["td"], "k:", lw=1, label="load torque T_D")
+        tw.set_ylabel("load torque T_D [Nm]")
+        tw.legend(loc="lower right", fontsize=8)
     ax[1].set_ylabel("current [A]")
     ax[1].legend(loc="best", fontsize=8)
     ax[2].plot(t, trace["err"] * 180 / math.pi, lw=0.8, label="tracking error P_RES - P_RD (elec)")
@@ -42,20 +47,41 @@ def run_plot(trace, title, path):
 
 
 def bode_plot(f, curves, title, path, ylabel="magnitude [dB]"):
-    """Bode plot: ``curves`` is a list of (label, complex response, style) sampled at ``f``
-    (or (label, f_curve, h, style) for a curve with its own frequencies)."""
+    """Bode plot: ``curves`` is a list of (label, complex response, style) sampled at ``f``,
+    or (label, f_curve, h, style) for a curve with its own frequencies, or
+    (label, f_curve, h, style, reliable) with a boolean mask: unreliable points are drawn
+    as hollow markers of the same colour, labelled as such."""
     import numpy as np
 
     fig, ax = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
     for c in curves:
-        if len(c) == 4:
+        ok = None
+        if len(c) == 5:
+            label, fc, h, style, ok = c
+        elif len(c) == 4:
             label, fc, h, style = c
         else:
             label, h, style = c
             fc = f
         h = np.asarray(h)
-        ax[0].semilogx(fc, 20 * np.log10(np.abs(h)), style, label=label, lw=1.2, ms=4)
-        ax[1].semilogx(fc, np.degrees(np.unwrap(np.angle(h))), style, label=label, lw=1.2, ms=4)
+        fc = np.asarray(fc)
+        mag = 20 * np.log10(np.abs(h))
+        ph = np.degrees(np.unwrap(np.angle(h)))
+        if ok is None or np.all(ok):
+            ax[0].semilogx(fc, mag, style, label=label, lw=1.2, ms=4)
+            ax[1].semilogx(fc, ph, style, label=label, lw=1.2, ms=4)
+            continue
+        ok = np.asarray(ok, bool)
+        (line,) = ax[0].semilogx(fc[ok], mag[ok], style, label=label, lw=1.2, ms=4)
+        ax[1].semilogx(fc[ok], ph[ok], style, color=line.get_color(), lw=1.2, ms=4)
+        hollow = dict(ls="none", marker="o", mfc="none", color=line.get_color(), ms=5)
+        ax[0].semilogx(
+            fc[~ok],
+            mag[~ok],
+            label=f"{label}: unreliable points (hollow: change at half the excitation)",
+            **hollow,
+        )
+        ax[1].semilogx(fc[~ok], ph[~ok], **hollow)
     ax[0].set_ylabel(ylabel)
     ax[1].set_ylabel("phase [deg]")
     ax[1].set_xlabel("frequency [Hz]")

@@ -8,7 +8,7 @@ import numpy as np
 from firmware_model.registers import FAULT_NAMES, STATE_NAMES
 from rdc import scenario as scn
 from rdc.metrics import rms, step_metrics
-from rdc.output import atomic_dir, write_json
+from rdc.output import atomic_dir, check_out_dir, write_json
 from rdc.plots import run_plot
 from rdc.simulate import build, progress_stream, simulate
 
@@ -25,7 +25,14 @@ def summarize(result):
     cm = sc["command"]
     if cm["kind"] == "velocity_step" and "motion" not in sc:
         target = cm["amplitude_rpm"] * math.pi / 30.0
-        metrics.update(step_metrics(tr["t"], tr["omega"], target, cm["start_s"]))
+        # the step's own response: up to a later disturbance, which is not part of it
+        di = sc["disturbance"]
+        upto = (
+            tr["t"] < di["start_s"]
+            if (di["kind"] != "none" and di["start_s"] > cm["start_s"])
+            else slice(None)
+        )
+        metrics.update(step_metrics(tr["t"][upto], tr["omega"][upto], target, cm["start_s"]))
     half = tr["t"] >= tr["t"][-1] / 2 if tr["t"].size else slice(0, 0)
     metrics["err_rms"] = rms(tr["err"][half])
     metrics["v_ripple_rms"] = rms((tr["v_est"] - tr["omega"])[half])
@@ -50,6 +57,7 @@ def summarize(result):
 
 def run_command(path, out_dir, overrides, reference):
     sc = scn.load(path, overrides)
+    check_out_dir(out_dir)
     model = build(sc, reference=reference == "float")
     result = simulate(model, record_regs=sc["run"]["record"], progress=progress_stream(model.n_isr))
     bad = [k for k, v in result.trace.items() if not np.all(np.isfinite(v))]
@@ -100,7 +108,7 @@ def _print_table(s, out_dir):
         ("settling time (2 %)", _fmt(m.get("settling_time_s"), " s")),
         ("oscillation cycles", _fmt(m.get("oscillation_cycles"))),
         ("tracking error rms", _fmt(m["err_rms"], " rad (elec)")),
-        ("velocity ripple rms", _fmt(m["v_ripple_rms"], " rad/s")),
+        ("velocity estimate error rms", _fmt(m["v_ripple_rms"], " rad/s (v_est - omega)")),
         ("saturation events", ", ".join(f"{k}={v}" for k, v in m["saturation"].items())),
         ("faults", ", ".join(m["faults"]) or "none"),
     ]

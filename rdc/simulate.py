@@ -169,6 +169,13 @@ def _schedule(sc, plant):
 
 def build(sc, reference=False):
     """A Model from a resolved scenario.  Raises ScenarioError naming the key on bad input."""
+    if "motion" in sc and sc["disturbance"]["kind"] != "none":
+        raise ScenarioError(
+            "disturbance.kind",
+            sc["disturbance"]["kind"],
+            '"none" under prescribed motion ([motion] present): the rotor follows the '
+            "profile, so a load torque would have no effect",
+        )
     pl, rs = sc["plant"], sc["resolver"]
     try:
         plant = plant_params(
@@ -221,6 +228,29 @@ def _progress(done, total, t0, stream):
     stream.flush()
 
 
+# Rows of the SI trace kept for the summary's metrics when run.record = false.
+SUMMARY_ROWS = 1_000_000
+# What a run may allocate for its recording (trace, registers, golden-vector inputs).
+MEMORY_LIMIT_BYTES = 4 * 2**30
+
+
+def _check_memory(model, n_rec, record_regs, record_inputs):
+    """Refuse, before allocating, a run whose recording would not fit (exit 2)."""
+    sc = model.scenario
+    per_row = len(tl.TRACE_COLUMNS) * 8 + (STATE_DTYPE.itemsize if record_regs else 0)
+    need = n_rec * per_row
+    if record_inputs:
+        need += model.n_isr * (16 + 8 * sc["adc"]["samples_per_isr"])
+    if need > MEMORY_LIMIT_BYTES:
+        raise ScenarioError(
+            "run.duration_s",
+            sc["run"]["duration_s"],
+            f"a run whose recording fits in {MEMORY_LIMIT_BYTES / 2**30:g} GiB (this one needs "
+            f"{need / 2**30:.3g} GiB for {n_rec} recorded ISRs): shorten it, raise "
+            "run.decimate or set run.record = false",
+        )
+
+
 def simulate(model, record_regs=True, progress=None, record_inputs=False):
     """Run the model; returns a Result.  ``progress``: a stream for a progress bar, or None.
 
@@ -231,7 +261,12 @@ def simulate(model, record_regs=True, progress=None, record_inputs=False):
     run = sc["run"]
     n = model.n_isr
     dec = run["decimate"]
+    if not run["record"]:
+        # Nothing is written but the summary: keep at most SUMMARY_ROWS rows for its
+        # metrics, so memory stays bounded however long the run.
+        dec = max(dec, -(-n // SUMMARY_ROWS))
     n_rec = (n + dec - 1) // dec
+    _check_memory(model, n_rec, record_regs, record_inputs)
     c = model.compiled
     cfg = c.config
     sched = model.schedule

@@ -249,9 +249,11 @@ def vectors_command(path, out_dir, overrides):
     """``rdc-emu vectors``: run the scenario closed loop (fixed point), record the firmware's
     inputs and registers of every ISR, and write the vector set to ``out_dir``."""
     from rdc import scenario as scn
+    from rdc.output import check_out_dir
     from rdc.simulate import build, progress_stream, simulate
 
     sc = scn.load(path, overrides)
+    check_out_dir(out_dir)
     sc["run"]["decimate"] = 1  # every ISR is a vector
     model = build(sc)
     res = simulate(

@@ -31,7 +31,8 @@ def test_bode_writes_csv_json_png(tmp_path):
     assert len(info["f_hz"]) == 6 and 500 < info["minus_3db_hz"] < 700
     assert any("equation (1)" in k for k in info["analytic"])
     lines = (out / "bode.csv").read_text().splitlines()
-    assert lines[0] == "f_hz,mag_db,phase_deg" and len(lines) == 7
+    assert lines[0] == "f_hz,mag_db,phase_deg,reliable" and len(lines) == 7
+    assert all(x in (True, False) for x in info["reliable"])
 
 
 def test_bode_stiffness_has_td_est_column(tmp_path):

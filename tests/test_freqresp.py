@@ -31,18 +31,27 @@ def test_margins_of_an_integrator_with_delay():
 def test_velocity_open_loop_matches_the_analytic_model(mode):
     """Measured L against KVP (1 + KVI/s) w_c/(s+w_c) K_T/(Js+B) S(s) exp(-s tau).
 
-    Tolerance: 0.5 dB and 2 deg up to 300 Hz, where |L| > -12 dB and the 12-bit angle
-    noise averaged over the 50 ms fit windows is far below that; the model is exact
-    for a rigid plant except for the current sampling (i_fb) and the ADC quantisation.
+    With a 16-bit ADC (so that angle quantisation does not limit the measurement) the
+    tolerance is 0.3 dB and 1.5 deg up to 600 Hz (|L| > -20 dB there); the model is exact
+    for a rigid plant except for the sampled current feedback and the ADC quantisation.
     """
-    sc = scn.load(None, [f"firmware.rdc={mode}"])
-    f = np.geomspace(20, 300, 10)
+    sc = scn.load(None, [f"firmware.rdc={mode}", "adc.bits=16"])
+    f = np.geomspace(20, 600, 10)
     r = fr.measure(sc, "velocity-open", f)
     loop, _, _ = fr.velocity_loop_model(sc, f, build(sc).compiled.gains)
     dmag = fr.db(r["h"]) - fr.db(loop)
     dph = np.degrees(np.angle(r["h"] / loop))
-    assert np.max(np.abs(dmag)) < 0.5, dmag
-    assert np.max(np.abs(dph)) < 2.0, dph
+    assert np.max(np.abs(dmag)) < 0.3, dmag
+    assert np.max(np.abs(dph)) < 1.5, dph
+
+
+def test_unreliable_points_are_flagged_at_12_bits():
+    """At 12 bits the open loop above ~500 Hz moves the rotor by less than the angle
+    resolution: those points must be flagged (and the well-measured ones not)."""
+    sc = scn.load(None, ["firmware.rdc=traditional"])
+    f = np.array([50.0, 100.0, 1500.0, 2000.0])
+    r = fr.measure(sc, "velocity-open", f, check=True)
+    assert list(r["reliable"]) == [True, True, False, False], r["rel_err"]
 
 
 def test_sensor_position_matches_the_implemented_loop():

@@ -55,7 +55,7 @@ def test_c4_traditional_rings_observer_does_not():
 
 def test_c5_kt_over_j_errors():
     c5 = paper.claim_c5()
-    d = c5["measured"]["max_speed_deviation_of_step"]
+    d = c5["measured"]["max_speed_deviation_of_step_by_kt_over_j_ratio"]
     assert max(d["0.8"], d["1.2"]) <= 0.10, c5
     assert d["3.0"] >= 0.20 and d["3.0"] >= 3 * max(d["0.8"], d["1.2"]), c5
     assert c5["passed"]
