@@ -535,11 +535,13 @@ def report_markdown(results, wall):
         "",
         "## Notes for the drive engineer",
         "",
-        "* C3: the observer's crossover here is limited only by the 2 kHz current loop "
-        "and the one-period computation delay, because the emulated drive has no "
+        "* C3: the observer's crossover (about 1.2 kHz here) is limited only by the 2 kHz "
+        "current loop and the computation delay, because the emulated drive has no "
         "velocity-loop filter, no mechanical resonance and runs its velocity loop at the "
-        "full 16 kHz; the paper's drive reached almost 200 Hz.  The traditional RDC's "
-        "crossover at the same phase margin is what its lag allows.",
+        "full 16 kHz; the paper's drive reached almost 200 Hz.  The comparison is measured "
+        "on a 16-bit resolver interface: with 12 bits the open loop cannot be measured "
+        "above about 400 Hz at the excitation the current limit allows (bode marks such "
+        "points unreliable).  The traditional RDC's crossover is what its lag allows.",
         "* C7: the observed disturbance is the whole compensator output "
         "(K_P s + K_I + K_II/s) e; its K_P s part carries the angle noise, so the "
         "decoupling path filters it (`firmware.decoupling_filter_hz`, 1 kHz).",
