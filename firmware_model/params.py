@@ -353,7 +353,7 @@ def compile_params(cfg):
         abs(ratio - m_ph) < 1e-9 and 1 <= m_ph <= R.MAX_PHASES,
         "resolver.excitation_hz",
         cfg.excitation_hz,
-        f"isr_hz / excitation_hz must be an integer 1..{R.MAX_PHASES}",
+        f"run.isr_hz / resolver.excitation_hz must be an integer 1..{R.MAX_PHASES}",
     )
     _need(
         not (m_ph == 1 and n == 2),

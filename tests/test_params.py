@@ -340,7 +340,7 @@ def test_current_limit_equal_to_scale_is_allowed():
 def test_excitation_not_integer_divisor(ex):
     """Not an integer divisor of the ISR rate, or one the demodulator cannot use (the
     compiler allows isr_hz / excitation_hz of 1 or 2 only)."""
-    _raises("resolver.excitation_hz", ex, "isr_hz / excitation_hz", excitation_hz=ex)
+    _raises("resolver.excitation_hz", ex, "run.isr_hz / resolver.excitation_hz", excitation_hz=ex)
 
 
 def test_excitation_divisors_accepted():
@@ -379,7 +379,7 @@ def test_bad_mode_names(key, value, allowed):
             {"samples_per_isr": 2, "isr_hz": 8000.0, "excitation_hz": 8000.0},
             "adc.samples_per_isr",
             2,
-            "isr_hz == excitation_hz",
+            "run.isr_hz == resolver.excitation_hz",
         ),
         ({"dc_shift": 0}, "firmware.dc_shift", 0, "1..20"),
         ({"dc_shift": 21}, "firmware.dc_shift", 21, "1..20"),
