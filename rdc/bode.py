@@ -92,11 +92,13 @@ def bode_command(path, response, f_from, f_to, points, out_dir, overrides, progr
     info = {
         "response": response,
         "estimator": "sine dwell, least-squares fit per frequency; each point measured "
-        "again at half the excitation: reliable if the response changes by <= 10 %",
+        "again at half the excitation: reliable if the response changes by <= 25 % and the "
+        "rotor's oscillation spans >= 1 ADC code",
         "f_hz": f.tolist(),
         "mag_db": fr.db(h).tolist(),
         "phase_deg": fr.phase_deg(h).tolist(),
         "rel_change_at_half_excitation": r["rel_err"].tolist(),
+        "rotor_motion_adc_codes": r["motion_codes"].tolist(),
         "reliable": ok.tolist(),
     }
     name = {"stiffness": "T_D / omega (dB re 1 Nm s/rad)"}.get(response, "measured (emulator)")

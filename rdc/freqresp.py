@@ -47,6 +47,10 @@ RESPONSES = (
 # quantisation (or the loop is not linear).  Unreliable points are drawn hollow; the
 # margins and the tuning use the range up to the first two unreliable points in a row.
 RELIABLE = 0.25
+# ... and when the rotor's oscillation spans at least this many ADC codes of the
+# demodulated signal (below it the firmware sees a quantised, sticking angle, and the
+# half-excitation run can agree with the full one for the wrong reason).
+MIN_MOTION_CODES = 1.0
 
 
 def reliable_end(ok):
@@ -111,7 +115,7 @@ DEFAULT_AMPLITUDE = {
 
 
 def _dwell(base, response, f, amp, settle_s):
-    """One sine dwell at ``f``: (response, td_est/td or None)."""
+    """One sine dwell at ``f``: (response, td_est/td or None, rotor motion in ADC codes)."""
     settle, window = _dwell_times(f, settle_s)
     s = {k: dict(v) for k, v in base.items()}
     for sec, key, val in _overrides_for(response, f, amp):
@@ -126,17 +130,27 @@ def _dwell(base, response, f, amp, settle_s):
     def ph(name):
         return fit_phasor(t, tr[name][m], f)
 
+    # The rotor's oscillation in ADC codes of the demodulated signal: below a few codes
+    # the firmware sees a quantised angle and the fit measures the quantiser.
+    pp = s["resolver"]["pole_pairs"]
+    amp_codes = (
+        s["resolver"]["excitation_v"]
+        * s["resolver"]["ratio"]
+        / s["adc"]["full_scale_v"]
+        * 2 ** (s["adc"]["bits"] - 1)
+    )
+    codes = abs(ph("theta")) * pp * amp_codes
     if response == "sensor-position":
-        return ph("p_est") / ph("theta"), None
+        return ph("p_est") / ph("theta"), None, codes
     if response in ("sensor-velocity", "velocity-estimate"):
-        return ph("v_est") / ph("omega"), None
+        return ph("v_est") / ph("omega"), None, codes
     if response == "velocity-closed":
-        return ph("omega") / ph("v_cmd"), None
+        return ph("omega") / ph("v_cmd"), None, codes
     if response == "velocity-open":
         tv = ph("v_est") / ph("v_cmd")
-        return tv / (1.0 - tv), None
+        return tv / (1.0 - tv), None, codes
     td = ph("td")
-    return td / ph("omega"), ph("td_est") / td
+    return td / ph("omega"), ph("td_est") / td, codes
 
 
 def measure(sc, response, freqs, amplitude=None, settle_s=0.02, progress=None, check=False):
@@ -190,15 +204,19 @@ def measure(sc, response, freqs, amplitude=None, settle_s=0.02, progress=None, c
         )
     else:
         base.pop("motion", None)
-    hs, h2s, rels = [], [], []
+    hs, h2s, rels, motion = [], [], [], []
     for i, f in enumerate(freqs):
         a_f = amps[i] if amps is not None else amp
-        h, h2 = _dwell(base, response, float(f), a_f, settle_s)
+        h, h2, codes = _dwell(base, response, float(f), a_f, settle_s)
+        motion.append(codes)
         if check:
             # Repeat at half the excitation: a linear, well-measured point gives the same
             # response; angle quantisation (too little motion) or saturation does not.
-            h_half, _ = _dwell(base, response, float(f), 0.5 * a_f, settle_s)
-            rels.append(float(abs(h - h_half) / max(abs(h), 1e-300)))
+            h_half, h2_half, _ = _dwell(base, response, float(f), 0.5 * a_f, settle_s)
+            rel = abs(h - h_half) / max(abs(h), 1e-300)
+            if h2 is not None:  # stiffness: td_est / td must be reliable too
+                rel = max(rel, abs(h2 - h2_half) / max(abs(h2), 1e-300))
+            rels.append(float(rel))
         hs.append(h)
         if h2 is not None:
             h2s.append(h2)
@@ -207,7 +225,8 @@ def measure(sc, response, freqs, amplitude=None, settle_s=0.02, progress=None, c
     out = {"f": np.asarray(freqs, float), "h": np.array(hs)}
     if check:
         out["rel_err"] = np.array(rels)
-        out["reliable"] = out["rel_err"] <= RELIABLE
+        out["motion_codes"] = np.array(motion)
+        out["reliable"] = (out["rel_err"] <= RELIABLE) & (out["motion_codes"] >= MIN_MOTION_CODES)
     if h2s:
         out["h2"] = np.array(h2s)
     return out
