@@ -343,6 +343,24 @@ SCHEMA = (
         lo=0,
         hi=5,
     ),
+    _f(
+        "resolver",
+        "fault",
+        "enum",
+        "none",
+        "Wiring fault injected from fault_start_s: an open SIN or COS winding (the input "
+        "then reads 0 V), both open, or the excitation lost.",
+        choices=("none", "sin_open", "cos_open", "both_open", "excitation_lost"),
+    ),
+    _f(
+        "resolver",
+        "fault_start_s",
+        "float",
+        0.0,
+        "Time the wiring fault appears.",
+        "s",
+        lo=0,
+    ),
     # ---- [adc] ----------------------------------------------------------------------
     _f("adc", "bits", "int", 12, "ADC resolution.", "bit", lo=8, hi=16),
     _f(

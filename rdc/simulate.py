@@ -228,6 +228,14 @@ def _progress(done, total, t0, stream):
     stream.flush()
 
 
+WIRING = {
+    "none": tl.FAULT_NONE,
+    "sin_open": tl.FAULT_SIN_OPEN,
+    "cos_open": tl.FAULT_COS_OPEN,
+    "both_open": tl.FAULT_BOTH_OPEN,
+    "excitation_lost": tl.FAULT_EXCITATION_LOST,
+}
+
 # Rows of the SI trace kept for the summary's metrics when run.record = false.
 SUMMARY_ROWS = 1_000_000
 # What a run may allocate for its recording (trace, registers, golden-vector inputs).
@@ -314,6 +322,8 @@ def simulate(model, record_regs=True, progress=None, record_inputs=False):
         ]
     )
     dist = np.array([WAVES[di["kind"]], di["amplitude_nm"], di["frequency_hz"], di["start_s"]])
+    rs = sc["resolver"]
+    wiring = np.array([WIRING[rs["fault"]], rs["fault_start_s"]])
     n_in = n if record_inputs else 0
     inputs = np.zeros((n_in, 2), np.int64)
     inputs_adc = np.zeros((n_in, 2, cfg.samples_per_isr), np.int32)
@@ -360,6 +370,7 @@ def simulate(model, record_regs=True, progress=None, record_inputs=False):
             record_regs,
             inputs,
             inputs_adc,
+            wiring,
         )
 
     # Compile (or load from the cache) outside the timing: a call that runs no ISR.

@@ -51,6 +51,13 @@ from rdc.resolver import resolver_signals
 EV_SAMPLE = 0
 EV_APPLY = 1
 
+# Wiring faults (resolver.fault).
+FAULT_NONE = 0
+FAULT_SIN_OPEN = 1
+FAULT_COS_OPEN = 2
+FAULT_BOTH_OPEN = 3
+FAULT_EXCITATION_LOST = 4
+
 # Waveform kinds shared by the command and the disturbance.
 WAVE_NONE = 0
 WAVE_STEP = 1
@@ -130,6 +137,17 @@ def wave(kind, t, amplitude, frequency_hz, start_s, stop_s, rate=0.0):
 
 
 @njit(cache=True)
+def _wiring_fault(kind, vs, vc, n_sin, n_cos):
+    """The ADC input voltages with a wiring fault: an open winding leaves only the noise
+    (the input is pulled to 0 V); a lost excitation removes the carrier from both."""
+    if kind == FAULT_SIN_OPEN or kind == FAULT_BOTH_OPEN or kind == FAULT_EXCITATION_LOST:
+        vs = n_sin
+    if kind == FAULT_COS_OPEN or kind == FAULT_BOTH_OPEN or kind == FAULT_EXCITATION_LOST:
+        vc = n_cos
+    return vs, vc
+
+
+@njit(cache=True)
 def _record(tr, row, aux, fw_p_before, s_v, s_a, s_td, s_err, iq_cmd, v_cmd, t):
     tr[row, C_T] = t
     tr[row, C_THETA] = aux[A_THETA_SAMPLE]
@@ -185,6 +203,7 @@ def closed_loop_kernel(
     record_regs,
     inputs,
     inputs_adc,
+    wiring,
 ):
     """Advance the closed loop by ``n`` ISRs starting at ISR index ``k0``.
 
@@ -198,7 +217,7 @@ def closed_loop_kernel(
     row of ``trace`` (and of ``regs`` / ``ref_regs``) every ``decimate`` ISRs.
     ``inputs`` (int64, (n_isr, 2): i_fb, v_cmd) and ``inputs_adc`` (int32, (n_isr, 2, N):
     SIN and COS codes) record the firmware's inputs of every ISR when they are not
-    empty (golden vectors).
+    empty (golden vectors).  ``wiring = (fault kind, start time)`` injects a wiring fault.
     """
     T = 1.0 / isr_hz
     n_s = fwp.n_samples
@@ -246,6 +265,8 @@ def closed_loop_kernel(
                     al = motor_accel(x, plant_p, td, plant_p.coulomb_nm)
                     iq = x[IQ]
                 vs, vc = resolver_signals(t_ev, th, res_p, noise[kk, j, 0], noise[kk, j, 1])
+                if wiring[0] != FAULT_NONE and t_ev >= wiring[1]:
+                    vs, vc = _wiring_fault(int(wiring[0]), vs, vc, noise[kk, j, 0], noise[kk, j, 1])
                 adc_s[j] = adc_code(vs, adc_bits, adc_fs)
                 adc_c[j] = adc_code(vc, adc_bits, adc_fs)
                 if e == e_first:
