@@ -75,6 +75,8 @@ def check_params(p):
         _bad_param(p, "kdf_m", ALLOWED["kdf_m"])
     if not 0 <= int(p["decoupling"]) <= 1:
         _bad_param(p, "decoupling", "0..1")
+    if not 1 <= int(p["vel_div"]) <= 16:
+        _bad_param(p, "vel_div", "1..16")
     if not 1 <= int(p["i_lim"]) <= 32767:
         _bad_param(p, "i_lim", "1..32767")
     if not 1 <= int(p["track_lim"]) <= INT32_MAX:
@@ -86,6 +88,7 @@ def check_state(s, p):
     lim = 2**62
     checks = (
         ("phase", 0, int(p["n_phases"]) - 1, f"0..{int(p['n_phases']) - 1}"),
+        ("vel_phase", 0, int(p["vel_div"]) - 1, f"0..{int(p['vel_div']) - 1}"),
         ("v_int", -lim, lim, "+-2^62"),
         ("a_int", -lim, lim, "+-2^62"),
         ("a_dist_f", -lim, lim, "+-2^62"),

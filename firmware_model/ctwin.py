@@ -371,9 +371,11 @@ def run_c(compiled, adc_sin, adc_cos, i_fb, v_cmd, state=None, opt="O2", record=
     bad = lib.fw_check_state(st.ctypes.data, params.ctypes.data)
     if bad:
         name = _field_at(STATE_DTYPE, bad - 1)
-        allowed = {"phase": f"0..{int(params[0]['n_phases']) - 1}", "kpe_prev": "+-2^48"}.get(
-            name, "+-2^62"
-        )
+        allowed = {
+            "phase": f"0..{int(params[0]['n_phases']) - 1}",
+            "vel_phase": f"0..{int(params[0]['vel_div']) - 1}",
+            "kpe_prev": "+-2^48",
+        }.get(name, "+-2^62")
         raise ValueError(
             f"state.{name} = {st[0][name]}: outside the range the firmware supports ({allowed})"
         )

@@ -27,7 +27,7 @@ Register scale factors (T = 1/isr_hz, pp = pole pairs, I_FS = current scale)
 * ``kii``: angle LSB -> acc Q16 (per ISR):  ``K_II * T^3 * 2^16``
 * ``kff``: cur Q15 -> acc Q16:  ``(K_T/J)_est * ff * pp * T^2 * 2^32/(2 pi) * 2^16 * I_FS/2^15``
 * ``kvp``: v_err (angle LSB/ISR) -> cur Q15: ``KVP * 2 pi f_isr / (2^32 pp) * 2^15 / I_FS``
-* ``kvi``: v_err -> i_int (Q31 current): ``kvp * KVI * T * 2^16``
+* ``kvi``: v_err -> i_int (Q31 current): ``kvp * KVI * T_vel * 2^16`` (T_vel = vel_div T)
 * ``kdec``: (a_dist_f >> 8) -> cur Q15:
   ``2^-8 * 2 pi/2^32 * f_isr^2 / pp / (K_T/J)_est * 2^15/I_FS``
 * ``kx``: cross product (Q31 amplitude) -> angle LSB: ``1 / (pi * amp_nominal)``
@@ -84,6 +84,8 @@ class FirmwareConfig:
     decoupling : bool
     decoupling_filter_hz : float > 0
         Corner of the first-order low-pass on T_DO before decoupling [Hz].
+    velocity_divider : int in 1..16
+        The velocity loop (and the decoupling) runs every velocity_divider-th ISR.
     velocity_kvp : float > 0
         [A s/rad] (mechanical rad).
     velocity_kvi : float >= 0
@@ -129,6 +131,7 @@ class FirmwareConfig:
     kt_nm_per_a: float = 0.5
     decoupling: bool = False
     decoupling_filter_hz: float = 1000.0
+    velocity_divider: int = 1
     velocity_kvp: float = 0.25
     velocity_kvi: float = 100.0
     current_limit_a: float = 10.0
@@ -391,6 +394,15 @@ def compile_params(cfg):
     p["dc_shift"] = cfg.dc_shift
     p["pole_pairs"] = pp
     p["decoupling"] = int(bool(cfg.decoupling))
+    vd = cfg.velocity_divider
+    _need(
+        isinstance(vd, (int, np.integer)) and not isinstance(vd, bool) and 1 <= vd <= 16,
+        "firmware.velocity_divider",
+        vd,
+        "an integer 1..16",
+    )
+    p["vel_div"] = vd
+    t_vel = vd * T  # the velocity loop's period
 
     _need(cfg.feedforward >= 0, "firmware.feedforward", cfg.feedforward, ">= 0")
     _need(
@@ -463,8 +475,8 @@ def compile_params(cfg):
         ideal[reg] = g
         gains[reg] = si
     # KVI acts on the integrator in Q31 current: kvp * KVI * T * 2^16.
-    g = ideal["kvp"] * cfg.velocity_kvi * T * 2.0**16
-    per = ideal["kvp"] * T * 2.0**16
+    g = ideal["kvp"] * cfg.velocity_kvi * t_vel * 2.0**16
+    per = ideal["kvp"] * t_vel * 2.0**16
     m, s, gq = quantize_gain(g, "firmware.velocity_kvi", cfg.velocity_kvi, per, "[1/s]")
     p["kvi_m"], p["kvi_s"] = m, s
     ideal["kvi"] = g
@@ -487,7 +499,7 @@ def compile_params(cfg):
         cfg.decoupling_filter_hz,
         f"0 < f < isr_hz/2 = {cfg.isr_hz / 2:g} Hz",
     )
-    alpha = 1.0 - math.exp(-TWO_PI * cfg.decoupling_filter_hz / cfg.isr_hz)
+    alpha = 1.0 - math.exp(-TWO_PI * cfg.decoupling_filter_hz * t_vel)
     g = alpha * 2.0**8 if cfg.decoupling else 0.0
     m, s, gq = quantize_gain(
         g,

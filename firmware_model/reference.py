@@ -152,7 +152,20 @@ def reference_isr(s, p, q, adc_sin, adc_cos, i_fb, v_cmd):
     prd_old = s.prd
     s.prd = _wrap_angle(prd_old + s.v_o / 65536.0)
     s.p_mech = _wrap_angle(s.p_mech + _wrap_angle(s.prd - prd_old) / p.pole_pairs)
-    # 5. velocity loop
+    # 5. velocity loop, every vel_div-th ISR
+    ph = int(s.vel_phase)
+    s.vel_phase = 0.0 if ph + 1 >= p.vel_div else float(ph + 1)
+    if ph == 0:
+        _reference_velocity_loop(s, p, q)
+    # 6. monitors
+    _reference_monitors(s, q, e, clipped)
+    s.isr_count += 1
+    s.phase = (s.phase + 1) % p.n_phases
+
+
+@njit(cache=True)
+def _reference_velocity_loop(s, p, q):
+    """The velocity PI of the float twin (``velocity.velocity_loop`` without quantisation)."""
     ev = (s.v_cmd - s.v_o) / 65536.0
     s.v_err = ev
     s.i_p = q.kvp * ev
@@ -176,7 +189,11 @@ def reference_isr(s, p, q, adc_sin, adc_cos, i_fb, v_cmd):
         u = -lim
         s.sat_cur += 1
     s.i_cmd = u
-    # 6. monitors
+
+
+@njit(cache=True)
+def _reference_monitors(s, q, e, clipped):
+    """The monitors of the float twin."""
     f = int(s.faults)
     if s.amp2 < q.amp2_low:
         f |= FAULT_AMP_LOW
@@ -186,8 +203,6 @@ def reference_isr(s, p, q, adc_sin, adc_cos, i_fb, v_cmd):
         f |= FAULT_TRACKING
     s.faults = f
     s.sat_adc += clipped
-    s.isr_count += 1
-    s.phase = (s.phase + 1) % p.n_phases
 
 
 @njit(cache=True)

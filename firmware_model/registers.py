@@ -90,6 +90,7 @@ STATE_FIELDS = [
     ("i_int", np.int64, "Q31", "cur", "+-i_lim<<16", "velocity PI integrator (Q15 + 16 bits)"),
     ("i_dec", np.int32, "Q15", "cur", "int32", "decoupling current T_DO / K_T (0 if off)"),
     ("i_cmd", np.int32, "Q15", "cur", "+-i_lim", "current command (ISR output)"),
+    ("vel_phase", np.int32, "Q0", "ISR", "0..15", "ISRs since the velocity loop last ran"),
     ("faults", np.int32, "bits", "-", "0..7", "latched fault flags (FAULT_*)"),
     ("sat_adc", np.int32, "Q0", "events", "0..2^31-1", "ADC samples at a rail"),
     (
@@ -179,6 +180,7 @@ PARAM_FIELDS = [
     ("kdf_m", np.int32, "mant", "-", "0..2^31-1", "filter alpha * 2^8 (<= 2^(8+kdf_s)): mantissa"),
     ("kdf_s", np.int32, "shift", "-", "0..62", "decoupling filter: shift"),
     ("decoupling", np.int32, "bool", "-", "0..1", "subtract T_DO / K_T from the current command"),
+    ("vel_div", np.int32, "Q0", "ISR", "1..16", "velocity loop runs every vel_div-th ISR"),
     ("i_lim", np.int32, "Q15", "cur", "1..32767", "current command limit"),
     ("amp2_low", np.int32, "Q31", "ADC FS^2", "int32", "amp2 below this: FAULT_AMP_LOW"),
     ("amp2_high", np.int32, "Q31", "ADC FS^2", "int32", "amp2 above this: FAULT_AMP_HIGH"),

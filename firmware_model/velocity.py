@@ -6,6 +6,9 @@ disturbance decoupling (Figure 8).
 ``i_int += KVP * KVI * T * e``.  Anti-windup by conditional integration: the
 integrator keeps its old value when the output is at the limit and the error
 would drive it further; it is also clamped to +-i_lim on its own.
+The loop runs every ``vel_div``-th ISR (``vel_phase`` counts; the gains KVI and the
+decoupling filter are compiled for that period), as drives run their velocity loop at a
+sub-multiple of the current loop; the current command holds in between.
 Decoupling: ``i_dec = T_DO / K_T = a_dist_f / (K_T/J)_est`` in current units,
 subtracted before the limit, where ``a_dist_f`` is ``a_dist`` through a
 first-order low-pass (``firmware.decoupling_filter_hz``, forward Euler,
@@ -41,6 +44,15 @@ def velocity_loop(s, p):
     bounded by the a_dist range).  ``sat_cur`` counts the ISRs at the limit,
     saturating at 2^31 - 1.
     """
+    # The velocity loop runs every vel_div-th ISR (vel_phase 0); in between the current
+    # command and every velocity-loop register hold their values.
+    ph = np.int64(s.vel_phase)
+    nxt = ph + 1
+    if nxt >= np.int64(p.vel_div):
+        nxt = np.int64(0)
+    s.vel_phase = nxt
+    if ph != 0:
+        return
     e = sat32((np.int64(s.v_cmd) - np.int64(s.v_o)) >> 16)
     s.v_err = e
     i_p = sat32(gain(e, p.kvp_m, p.kvp_s))

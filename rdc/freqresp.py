@@ -422,8 +422,9 @@ def velocity_loop_model(sc, f, gains):
 
     ``L = KVP (1 + KVI/s) * w_c/(s + w_c) * K_T/(J s + B) * S(s) * exp(-s tau)`` with the
     quantised KVP, KVI, the rigid plant (two-mass resonances are not modelled), and
-    ``tau = latency - t_sample + T/2``: from the ADC sample the ISR uses to the instant its
-    command acts, plus half a period for the command held over a PWM period.  ``S`` is the
+    ``tau = latency - t_sample + D T/2``: from the ADC sample the ISR uses to the instant its
+    command acts, plus half the velocity-loop period D T for the command held over it
+    (D = ``firmware.velocity_divider``).  ``S`` is the
     velocity estimate's response to the true speed: the forward difference that makes
     ``V_O`` from ``P_RD`` times the implemented tracking loop for the traditional RDC, the
     forward difference alone for the observer (its feed-forward makes ``V_O`` follow the
@@ -436,7 +437,8 @@ def velocity_loop_model(sc, f, gains):
     T = 1.0 / isr
     lat = T if pl["latency_us"] is None else pl["latency_us"] * 1e-6
     t_s = sc["adc"]["sample_time_us"] * 1e-6
-    tau = lat - t_s + T / 2
+    div = fw.get("velocity_divider", 1)
+    tau = lat - t_s + div * T / 2  # the command is held over the velocity-loop period
     wc = 2 * math.pi * pl["current_bandwidth_hz"]
     j = pl["inertia_kgm2"] + pl["load_inertia_kgm2"]
     kvp, kvi = gains["velocity_kvp"], gains["velocity_kvi"]

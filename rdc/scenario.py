@@ -566,6 +566,16 @@ SCHEMA = (
     ),
     _f(
         "firmware",
+        "velocity_divider",
+        "int",
+        1,
+        "The velocity loop runs every Nth ISR (drives often run it at a sub-multiple of the "
+        "current loop); the current command holds in between.",
+        lo=1,
+        hi=16,
+    ),
+    _f(
+        "firmware",
         "decoupling_filter_hz",
         "float",
         1000.0,

@@ -85,6 +85,7 @@ def firmware_config(sc):
         kt_nm_per_a=pl["kt_nm_per_a"],
         decoupling=fw["decoupling"],
         decoupling_filter_hz=fw["decoupling_filter_hz"],
+        velocity_divider=fw["velocity_divider"],
         velocity_kvp=fw["velocity_kvp"],
         velocity_kvi=fw["velocity_kvi"],
         current_limit_a=fw["current_limit_a"],

@@ -205,6 +205,7 @@ def configs(draw):
         error=draw(st.sampled_from(["atan2", "cross"])),
         bandwidth_hz=draw(st.floats(50.0, 2000.0)),
         kii_fraction=draw(st.sampled_from([0.0, 0.125, 0.5])),
+        velocity_divider=draw(st.sampled_from([1, 1, 2, 4, 7])),
         feedforward=draw(st.sampled_from([0.0, 0.8, 1.0, 2.0])),
         kt_over_j_est=draw(st.floats(200.0, 20000.0)),
         decoupling=draw(st.booleans()),

@@ -82,3 +82,21 @@ def test_observer_velocity_feedback_has_no_rdc_lag_in_operation():
     assert np.all(np.degrees(np.angle(trad)) < -10)
     assert np.all(np.abs(np.degrees(np.angle(obs))) < 4)
     assert np.all(np.abs(fr.db(obs)) < 0.5)
+
+
+def test_velocity_divider_in_the_measured_loop_and_the_model():
+    """With the velocity loop every 4th ISR the command is held 4 periods: the measured open
+    loop matches the analytic model with the longer hold (0.3 dB / 2 deg to 400 Hz, 16-bit),
+    and it lags the full-rate loop by the extra 1.5 T of hold: 6.75 deg at 200 Hz."""
+    f = np.geomspace(20, 400, 8)
+    sc4 = scn.load(None, ["firmware.rdc=traditional", "adc.bits=16", "firmware.velocity_divider=4"])
+    r4 = fr.measure(sc4, "velocity-open", f)
+    loop4, _, _ = fr.velocity_loop_model(sc4, f, build(sc4).compiled.gains)
+    assert np.max(np.abs(fr.db(r4["h"]) - fr.db(loop4))) < 0.3
+    assert np.max(np.abs(np.degrees(np.angle(r4["h"] / loop4)))) < 2.0
+    sc1 = scn.load(None, ["firmware.rdc=traditional", "adc.bits=16"])
+    r1 = fr.measure(sc1, "velocity-open", np.array([200.0]))
+    lag = np.degrees(
+        np.angle(r1["h"][0] / fr.measure(sc4, "velocity-open", np.array([200.0]))["h"][0])
+    )
+    assert 5.5 < lag < 8.0, lag

@@ -634,3 +634,27 @@ def test_cross_detector_tracks_like_atan2():
     e_a = np.abs(wrapped(prd_before(t_a) - th_l))[k0:].max()
     e_x = np.abs(wrapped(prd_before(t_x) - th_l))[k0:].max()
     assert abs(e_x - e_a) <= tol
+
+
+def test_velocity_divider_holds_the_command_between_executions():
+    """vel_div = 3: the PI registers change only every third ISR (vel_phase 0), and the
+    float twin has the same schedule."""
+    import firmware_model.params as P
+    from firmware_model.reference import run_reference
+    from firmware_model.runner import run_firmware
+
+    c = P.compile_params(P.FirmwareConfig(velocity_divider=3))
+    n = 30
+    codes_s = np.full((n, 1), 2048 + 1000)
+    codes_c = np.full((n, 1), 2048 + 1000)
+    # a command that changes every ISR: the loop's error may change only when it runs
+    v_cmd = np.array([P.velocity_to_reg(0.01 * k, c.config) for k in range(n)])
+    tr, _ = run_firmware(c, codes_s, codes_c, np.zeros(n), v_cmd)
+    ref, _ = run_reference(c, codes_s, codes_c, np.zeros(n), v_cmd)
+    assert tr["vel_phase"].tolist() == [(k + 1) % 3 for k in range(n)]
+    assert ref["vel_phase"].tolist() == [(k + 1) % 3 for k in range(n)]
+    changed = np.flatnonzero(np.diff(tr["v_err"]) != 0) + 1
+    assert changed.size > 0 and np.all(changed % 3 == 0)
+    for k in range(n):
+        if k % 3:
+            assert tr["i_cmd"][k] == tr["i_cmd"][k - 1]

@@ -82,6 +82,7 @@ typedef struct {
     int64_t i_int; /* Q31 cur, +-i_lim<<16: velocity PI integrator (Q15 + 16 bits) */
     int32_t i_dec; /* Q15 cur, int32: decoupling current T_DO / K_T (0 if off) */
     int32_t i_cmd; /* Q15 cur, +-i_lim: current command (ISR output) */
+    int32_t vel_phase; /* Q0 ISR, 0..15: ISRs since the velocity loop last ran */
     int32_t faults; /* bits -, 0..7: latched fault flags (FAULT_*) */
     int32_t sat_adc; /* Q0 events, 0..2^31-1: ADC samples at a rail */
     int32_t sat_demod; /* Q0 events, 0..2^31-1: ISRs with a demodulator output saturated */
@@ -123,6 +124,7 @@ typedef struct {
     int32_t kdf_m; /* mant -, 0..2^31-1: filter alpha * 2^8 (<= 2^(8+kdf_s)): mantissa */
     int32_t kdf_s; /* shift -, 0..62: decoupling filter: shift */
     int32_t decoupling; /* bool -, 0..1: subtract T_DO / K_T from the current command */
+    int32_t vel_div; /* Q0 ISR, 1..16: velocity loop runs every vel_div-th ISR */
     int32_t i_lim; /* Q15 cur, 1..32767: current command limit */
     int32_t amp2_low; /* Q31 ADC FS^2, int32: amp2 below this: FAULT_AMP_LOW */
     int32_t amp2_high; /* Q31 ADC FS^2, int32: amp2 above this: FAULT_AMP_HIGH */

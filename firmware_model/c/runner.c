@@ -67,6 +67,7 @@ int32_t fw_check_params(const fw_params_t *p)
         return BAD(fw_params_t, kdf_m);
     }
     if (!in_range(p->decoupling, 0, 1)) return BAD(fw_params_t, decoupling);
+    if (!in_range(p->vel_div, 1, 16)) return BAD(fw_params_t, vel_div);
     if (!in_range(p->i_lim, 1, 32767)) return BAD(fw_params_t, i_lim);
     /* amp2_low, amp2_high: any int32. */
     if (!in_range(p->track_lim, 1, INT32_MAX)) return BAD(fw_params_t, track_lim);
@@ -79,6 +80,7 @@ int32_t fw_check_state(const fw_state_t *s, const fw_params_t *p)
      * them stays inside int64. */
     const int64_t lim = INT64_C(4611686018427387904); /* 2^62 */
     if (!in_range(s->phase, 0, p->n_phases - 1)) return BAD(fw_state_t, phase);
+    if (!in_range(s->vel_phase, 0, p->vel_div - 1)) return BAD(fw_state_t, vel_phase);
     if (s->v_int > lim || s->v_int < -lim) return BAD(fw_state_t, v_int);
     if (s->a_int > lim || s->a_int < -lim) return BAD(fw_state_t, a_int);
     if (s->a_dist_f > lim || s->a_dist_f < -lim) return BAD(fw_state_t, a_dist_f);

@@ -9,6 +9,17 @@
 
 void fw_velocity_loop(fw_state_t *s, const fw_params_t *p)
 {
+    /* The loop runs every vel_div-th ISR (vel_phase 0); in between everything holds. */
+    const int32_t ph = s->vel_phase;
+    s->vel_phase = (ph + 1 >= p->vel_div) ? 0 : ph + 1;
+    if (ph != 0) {
+        return;
+    }
+    fw_velocity_loop_run(s, p);
+}
+
+void fw_velocity_loop_run(fw_state_t *s, const fw_params_t *p)
+{
     const int64_t e = fw_sat32(fw_asr64(s->v_cmd - s->v_o, 16));
     const int64_t lim = p->i_lim;
     const int64_t ilim31 = lim * 65536; /* lim << 16 */

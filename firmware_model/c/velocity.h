@@ -26,4 +26,7 @@
  */
 void fw_velocity_loop(fw_state_t *s, const fw_params_t *p);
 
+/* One execution of the velocity PI (what fw_velocity_loop runs every vel_div-th ISR). */
+void fw_velocity_loop_run(fw_state_t *s, const fw_params_t *p);
+
 #endif /* FW_VELOCITY_H */
