@@ -40,11 +40,12 @@ SCENARIOS = {
         "run.duration_s=0.06",
         "command.start_s=0.005",
     ],
-    # C3: a 16-bit resolver interface (as the AD2S1210's 16-bit mode), so that the open
-    # loop can be measured reliably up to 2.5 kHz, where the observer's crossover lies:
-    # with 12 bits the rotor's motion at the excitation the current limit allows falls
-    # below the angle resolution above about 400 Hz.
-    "margins": ["adc.bits=16"],
+    # C3: the velocity loop of a drive of the paper's time: run at 4 kHz (every 4th ISR)
+    # on a 1 kHz current loop, and a 16-bit resolver interface (as the AD2S1210's 16-bit
+    # mode) so that the open loop can be measured reliably up to 2.5 kHz: with 12 bits the
+    # rotor's motion at the excitation the current limit allows falls below the angle
+    # resolution above about 400 Hz.
+    "margins": ["adc.bits=16", "firmware.velocity_divider=4", "plant.current_bandwidth_hz=1000"],
     # C6: constant acceleration (a 20000 rpm/s ramp) with a feed-forward 50 % high.
     "ramp": [
         "command.kind=velocity_ramp",
@@ -535,13 +536,12 @@ def report_markdown(results, wall):
         "",
         "## Notes for the drive engineer",
         "",
-        "* C3: the observer's crossover (about 1.2 kHz here) is limited only by the 2 kHz "
-        "current loop and the computation delay, because the emulated drive has no "
-        "velocity-loop filter, no mechanical resonance and runs its velocity loop at the "
-        "full 16 kHz; the paper's drive reached almost 200 Hz.  The comparison is measured "
-        "on a 16-bit resolver interface: with 12 bits the open loop cannot be measured "
-        "above about 400 Hz at the excitation the current limit allows (bode marks such "
-        "points unreliable).  The traditional RDC's crossover is what its lag allows.",
+        "* C3 is measured on a drive of the paper's time (velocity loop at 4 kHz, 1 kHz "
+        "current loop, 16-bit resolver interface so that the open loop can be measured "
+        "reliably to 2.5 kHz).  The observer's crossover is then limited by the current loop "
+        "and the velocity loop's hold; the emulated drive has no velocity-feedback filter "
+        "and no resonance, so both crossovers sit above the paper's 125 / 200 Hz while their "
+        "ratio shows the same effect.",
         "* C7: the observed disturbance is the whole compensator output "
         "(K_P s + K_I + K_II/s) e; its K_P s part carries the angle noise, so the "
         "decoupling path filters it (`firmware.decoupling_filter_hz`, 1 kHz).",
