@@ -34,7 +34,7 @@ Register scale factors (T = 1/isr_hz, pp = pole pairs, I_FS = current scale)
 """
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -214,15 +214,17 @@ def _third_gain_setting(cfg):
     return None, None
 
 
-def _placed(wn, cfg):
-    kp, ki = 2.0 * wn, wn * wn
+def _third_gain(wn, ki, cfg):
+    """K_IIRD: 0 in traditional mode, the explicit kii, else kii_fraction * omega_n * K_IRD."""
     if cfg.rdc != "observer":
-        kii = 0.0
-    elif cfg.kii is not None:
-        kii = cfg.kii
-    else:
-        kii = cfg.kii_fraction * wn * ki
-    return kp, ki, kii
+        return 0.0
+    if cfg.kii is not None:
+        return cfg.kii
+    return cfg.kii_fraction * wn * ki
+
+
+def _placed(wn, cfg):
+    return 2.0 * wn, wn * wn, _third_gain(wn, wn * wn, cfg)
 
 
 def derived_gains(cfg):
@@ -268,11 +270,7 @@ def derived_gains(cfg):
             )
     kp = cfg.kp if cfg.kp is not None else 2.0 * wn
     ki = cfg.ki if cfg.ki is not None else wn * wn
-    if cfg.rdc == "observer":
-        kii = cfg.kii if cfg.kii is not None else cfg.kii_fraction * wn * ki
-    else:
-        kii = 0.0
-    return kp, ki, kii
+    return kp, ki, _third_gain(wn, ki, cfg)
 
 
 def sample_offset(t0, j, n, T):
@@ -588,7 +586,3 @@ def velocity_to_reg(omega_rad_s, cfg):
         raise ValueError(f"velocity_to_reg: omega_rad_s = {omega_rad_s!r}: must be finite")
     v = round(omega_rad_s / register_scales(cfg)["vel_rad_s"])
     return max(-R.VEL_LIMIT, min(R.VEL_LIMIT, v))
-
-
-def config_dict(cfg):
-    return asdict(cfg)
