@@ -25,10 +25,8 @@ def _bar(stream):
     return show
 
 
-def analytic_overlays(sc, response, f):
-    """(label, h) curves from the quantised gains, where an analytic form exists."""
-    model = build(sc)
-    g = model.compiled.gains
+def analytic_overlays(sc, response, f, g):
+    """(label, h) curves from the quantised gains ``g``, where an analytic form exists."""
     isr = sc["run"]["isr_hz"]
     out = []
     if response == "sensor-position":
@@ -55,16 +53,13 @@ def analytic_overlays(sc, response, f):
             )
         )
     elif response in ("sensor-velocity", "velocity-estimate"):
-        # V_O is the forward difference of P_RD: (z - 1)/(sT) times the position response
-        T = 1.0 / isr
-        w = 2j * np.pi * f
-        fwd = (np.exp(w * T) - 1.0) / (w * T)
-        kii = g["kii"] if sc["firmware"]["rdc"] == "observer" else 0.0
-        if response == "sensor-velocity" or sc["firmware"]["rdc"] == "traditional":
-            hp = fr.discrete_tracking_response(f, g["kp"], g["ki"], kii, isr)
-            out.append(("implemented tracking loop x forward difference", hp * fwd))
-        else:
-            out.append(("forward difference only (feed-forward carries the current)", fwd))
+        in_op = response == "velocity-estimate"
+        label = (
+            "forward difference only (feed-forward carries the current)"
+            if in_op and sc["firmware"]["rdc"] == "observer"
+            else "implemented tracking loop x forward difference"
+        )
+        out.append((label, fr.velocity_estimate_model(sc, f, g, in_op)))
     return out
 
 
@@ -85,7 +80,7 @@ def bode_command(path, response, f_from, f_to, points, out_dir, overrides, progr
     if response not in fr.RESPONSES:
         raise scn.ScenarioError("--response", response, f"one of {', '.join(fr.RESPONSES)}")
     check_out_dir(out_dir)
-    build(sc)  # validate before measuring
+    gains = build(sc).compiled.gains  # validates before measuring
     f = np.geomspace(f_from, f_to, points)
     r = fr.measure(sc, response, f, progress=_bar(progress), check=True)
     h, ok = r["h"], r["reliable"]
@@ -103,7 +98,7 @@ def bode_command(path, response, f_from, f_to, points, out_dir, overrides, progr
     }
     name = {"stiffness": "T_D / omega (dB re 1 Nm s/rad)"}.get(response, "measured (emulator)")
     curves = [(name, f, h, "o-", ok)]
-    for label, ha in analytic_overlays(sc, response, f):
+    for label, ha in analytic_overlays(sc, response, f, gains):
         curves.append((label, ha, "--"))
         info.setdefault("analytic", {})[label] = {
             "mag_db": fr.db(ha).tolist(),
@@ -118,7 +113,7 @@ def bode_command(path, response, f_from, f_to, points, out_dir, overrides, progr
         curves.append(("td_est / td (dB re 1)", f, r["h2"], "s-", ok))
     if response.startswith("sensor") or response in ("velocity-closed", "velocity-estimate"):
         info["minus_3db_hz"] = fr.minus_3db_hz(f[ok], h[ok]) if ok.sum() >= 2 else None
-    info["gains"] = build(sc).compiled.gains
+    info["gains"] = gains
     title = (
         f"{response}: {sc['firmware']['rdc']} RDC, bandwidth {sc['firmware']['bandwidth_hz']:g} Hz"
     )
@@ -163,13 +158,13 @@ def tune_command(path, phase_margin, out_dir, overrides, progress=None):
     if not (0 < phase_margin < 90):
         raise scn.ScenarioError("--phase-margin", phase_margin, "0 < degrees < 90")
     check_out_dir(out_dir)
-    build(sc)
+    gains = build(sc).compiled.gains  # validates before measuring
     r = fr.tune_velocity_gain(sc, phase_margin, progress=_bar(progress))
     keys = ("kvp", "crossover_hz", "phase_margin_deg", "measured", "analytic", "at_rest")
     res = {k: r[k] for k in keys}
     res["rdc"] = sc["firmware"]["rdc"]
     res["velocity_kvi"] = sc["firmware"]["velocity_kvi"]
-    g = dict(build(sc).compiled.gains)
+    g = dict(gains)
     g["velocity_kvp"] = r["kvp"]
     la, _, _ = fr.velocity_loop_model(sc, r["f"], g)
     with atomic_dir(out_dir) as tmp:

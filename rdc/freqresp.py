@@ -416,6 +416,26 @@ def eq1_delay_s(kp, ki, isr_hz, f_max=1000.0):
     return float(-np.sum(w * (d - c)) / np.sum(w * w))
 
 
+def velocity_estimate_model(sc, f, gains, in_operation):
+    """``V_O / omega`` of the implemented firmware at ``f`` [Hz].
+
+    ``V_O[k]`` is the increment ``P_RD[k+1] - P_RD[k]``: a forward difference of the
+    position estimate, ``(z - 1) / (s T)`` against the true speed (a half-period lead),
+    times the tracking loop ``P_RD / P_RES``.  In operation (``in_operation``) the observer's
+    feed-forward carries the current, so its tracking lag drops out and only the forward
+    difference remains; under prescribed motion (no current) it is the third-order form.
+    """
+    f = np.asarray(f, float)
+    isr = sc["run"]["isr_hz"]
+    w = 2j * np.pi * f
+    fwd = (np.exp(w / isr) - 1.0) / (w / isr)
+    observer = sc["firmware"]["rdc"] == "observer"
+    if observer and in_operation:
+        return fwd
+    kii = gains["kii"] if observer else 0.0
+    return discrete_tracking_response(f, gains["kp"], gains["ki"], kii, isr) * fwd
+
+
 def velocity_loop_model(sc, f, gains):
     """Analytic open velocity loop ``L`` and closed loop ``omega / v_cmd`` at ``f`` [Hz]
     (python-control for the rational part, the timing delay applied exactly).
@@ -448,13 +468,5 @@ def velocity_loop_model(sc, f, gains):
     f = np.asarray(f, float)
     w = 2j * np.pi * f
     cp = np.asarray((pi * plant)(w)) * np.exp(-w * tau)
-    # V_O[k] is the increment P_RD[k+1] - P_RD[k]: a forward difference of the
-    # position estimate, (z - 1) / (s T) against the true speed (a half-period lead).
-    z = np.exp(w * T)
-    fwd = (z - 1.0) / (w * T)
-    if fw["rdc"] == "traditional":
-        sens = discrete_tracking_response(f, gains["kp"], gains["ki"], 0.0, isr) * fwd
-    else:
-        sens = fwd
-    loop = cp * sens
+    loop = cp * velocity_estimate_model(sc, f, gains, in_operation=True)
     return loop, cp / (1.0 + loop), tau

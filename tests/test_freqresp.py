@@ -100,3 +100,16 @@ def test_velocity_divider_in_the_measured_loop_and_the_model():
         np.angle(r1["h"][0] / fr.measure(sc4, "velocity-open", np.array([200.0]))["h"][0])
     )
     assert 5.5 < lag < 8.0, lag
+
+
+@pytest.mark.parametrize("mode", ["traditional", "observer"])
+def test_sensor_velocity_matches_the_forward_difference_model(mode):
+    """v_est / omega under prescribed motion equals the implemented tracking loop times the
+    forward difference (z-1)/(sT) to 0.05 dB and 0.5 deg up to 1.5 kHz (exact model; the
+    2 deg motion is far above the 12-bit angle resolution)."""
+    sc = scn.load(None, [f"firmware.rdc={mode}", "motion.kind=sine"])
+    f = np.geomspace(10, 1500, 8)
+    r = fr.measure(sc, "sensor-velocity", f)
+    hm = fr.velocity_estimate_model(sc, f, build(sc).compiled.gains, in_operation=False)
+    assert np.max(np.abs(fr.db(r["h"]) - fr.db(hm))) < 0.05
+    assert np.max(np.abs(np.degrees(np.angle(r["h"] / hm)))) < 0.5
