@@ -47,7 +47,8 @@ VOLATILE_KEYS = {
     "ns_per_isr",
 }
 VOLATILE_LINE = re.compile(
-    r"wall|real-time|realtime|compile|elapsed|ISRs/s|ns/ISR|\bseconds\b|took|cache",
+    r"wall|real-time|realtime|compile|elapsed|ISRs/s|ns/ISR|ns per ISR|\bseconds\b|took|cache"
+    r"|[\d.]+ s\)|^sweep: scenarios|runs, [\d.]+ s\.|run time",
     re.IGNORECASE,
 )
 
@@ -149,7 +150,12 @@ def _digest_file(path: Path):
         with np.load(path) as z:
             for key in sorted(z.files):
                 arr = z[key]
-                yield f"{key}:{arr.dtype}{arr.shape}", _h(np.ascontiguousarray(arr).tobytes())
+                # Field by field: a structured array's padding bytes are not data.
+                fields = arr.dtype.names or (None,)
+                data = b"".join(
+                    np.ascontiguousarray(arr if f is None else arr[f]).tobytes() for f in fields
+                )
+                yield f"{key}:{arr.dtype.str if fields == (None,) else 'record'}{arr.shape}", _h(data)
         return
     if suffix == ".json":
         data = json.loads(path.read_text())
