@@ -1,4 +1,4 @@
-"""The many-scenarios path (rdc.many.simulate_many): N = 1, 16, 256 scenarios of 0.1 s on
+"""The many-scenarios path (rdc.exec.many.simulate_many): N = 1, 16, 256 scenarios of 0.1 s on
 1 and 2 processes.  ns/ISR counts every simulated ISR of the batch against the wall time
 of the whole call (build, loop, summary, worker processes); ``overhead_over_loop`` is the
 part of it that is not the jitted loop itself.  No assertions on speed.
@@ -8,8 +8,8 @@ import pytest
 from report import record
 
 from rdc import scenario
-from rdc.many import simulate_many
-from rdc.simulate import build, simulate
+from rdc.exec.many import simulate_many
+from rdc.sim.driver import build, simulate
 
 DURATION = 0.1
 

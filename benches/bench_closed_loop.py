@@ -9,7 +9,7 @@ assertions on speed.
 from report import record
 
 from rdc import scenario
-from rdc.simulate import build, simulate
+from rdc.sim.driver import build, simulate
 
 N_SECONDS = 2.0
 

@@ -3,7 +3,7 @@
 2-core machine.  No assertions on speed.
 """
 
-from rdc.datasheet_report import datasheet_command
+from rdc.analysis.datasheet_report import datasheet_command
 
 
 def _bench(benchmark, tmp_path, **kw):

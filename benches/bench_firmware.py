@@ -18,8 +18,8 @@ from firmware_model.ctwin import run_c
 from firmware_model.params import compile_params
 from firmware_model.reference import run_reference
 from firmware_model.runner import run_firmware
-from rdc.firmware_map import firmware_config
 from rdc.scenario import loads
+from rdc.scenario.firmware_map import firmware_config
 
 N = 160_000
 ROUNDS = 7

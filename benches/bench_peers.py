@@ -9,8 +9,8 @@ from bench_firmware import inputs
 from report import record
 
 from firmware_model.params import compile_params
-from rdc.firmware_map import firmware_config
 from rdc.scenario import loads
+from rdc.scenario.firmware_map import firmware_config
 
 N = 2_000
 NUMBA = "firmware: numba"

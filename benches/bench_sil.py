@@ -9,7 +9,7 @@ import os
 from rdc import scenario
 from rdc.sil.build import prepare
 from rdc.sil.header import example_source
-from rdc.simulate import build, simulate
+from rdc.sim.driver import build, simulate
 
 N_SECONDS = 1.0
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

@@ -11,9 +11,9 @@ import time
 
 from report import record
 
-from rdc.sweep import run_sweep
-from rdc.sweep_run import run_scenario
-from rdc.sweep_spec import loads_sweep
+from rdc.exec.sweep import run_sweep
+from rdc.exec.sweep_run import run_scenario
+from rdc.exec.sweep_spec import loads_sweep
 
 SWEEP = """
 [sweep]
@@ -29,7 +29,7 @@ seed = 1
 
 
 def _bare(sweep):
-    from rdc.simulate import build, simulate
+    from rdc.sim.driver import build, simulate
 
     loop = total = 0.0
     for i in range(sweep.count):

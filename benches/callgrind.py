@@ -95,8 +95,8 @@ def measure(n, noise, build):
     from firmware_model.params import compile_params
     from firmware_model.registers import STATE_DTYPE, new_state
     from firmware_model.runner import _run_kernel, _run_kernel_last
-    from rdc.firmware_map import firmware_config
     from rdc.scenario import loads
+    from rdc.scenario.firmware_map import firmware_config
 
     cg = helper(build)
     c = compile_params(firmware_config(loads("")))

@@ -112,8 +112,28 @@ COMMANDS = {
     "run_norecord": ["run", "--set", "run.record=false", "--set", "run.duration_s=0.3"],
     "run_sil": ["run", "--firmware-c", str(SIL_C)],
     "vectors": ["vectors", "--set", "run.duration_s=0.02"],
-    "bode": ["bode", "--response", "sensor-position", "--points", "4", "--from", "50", "--to", "800"],
-    "bode_vopen": ["bode", "--response", "velocity-open", "--points", "3", "--from", "50", "--to", "400"],
+    "bode": [
+        "bode",
+        "--response",
+        "sensor-position",
+        "--points",
+        "4",
+        "--from",
+        "50",
+        "--to",
+        "800",
+    ],
+    "bode_vopen": [
+        "bode",
+        "--response",
+        "velocity-open",
+        "--points",
+        "3",
+        "--from",
+        "50",
+        "--to",
+        "400",
+    ],
     "tune": ["tune", "--phase-margin", "45", "--set", "firmware.rdc=traditional"],
     "calibrate": [
         "calibrate",
@@ -155,7 +175,10 @@ def _digest_file(path: Path):
                 data = b"".join(
                     np.ascontiguousarray(arr if f is None else arr[f]).tobytes() for f in fields
                 )
-                yield f"{key}:{arr.dtype.str if fields == (None,) else 'record'}{arr.shape}", _h(data)
+                yield (
+                    f"{key}:{arr.dtype.str if fields == (None,) else 'record'}{arr.shape}",
+                    _h(data),
+                )
         return
     if suffix == ".json":
         data = json.loads(path.read_text())

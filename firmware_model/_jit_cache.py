@@ -2,7 +2,7 @@
 
 numba's ``cache=True`` checks only the timestamp of the file that defines a function, not
 of the functions it calls and inlines: after an edit of ``firmware_model/tracking.py`` the
-cached closed loop (``rdc/timeline.py``, which inlines the ISR) would keep running the old
+cached closed loop (``rdc/sim/timeline.py``, which inlines the ISR) would keep running the old
 ISR.  So every process of this project points ``NUMBA_CACHE_DIR`` at
 ``$XDG_CACHE_HOME/rdc-emu/numba/<hash>``, the hash of every project source (constants
 are frozen into compiled code too): any edit starts a fresh cache (one cold compile,

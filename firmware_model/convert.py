@@ -1,6 +1,6 @@
 """SI quantities to the firmware's input registers: the one place each is rounded and clamped.
 
-The closed loop (``rdc.timeline``), ``params.velocity_to_reg`` and the tests all convert
+The closed loop (``rdc.sim.timeline``), ``params.velocity_to_reg`` and the tests all convert
 through these functions, so a velocity command or a current feedback gets the same
 register value whichever path produced it.  (The ISR saturates both inputs again on
 entry, ``isr.isr``: that is the firmware's own defence against any integer a caller

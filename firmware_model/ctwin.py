@@ -11,7 +11,7 @@ Build products (in ``build/`` at the repository root, or ``$FW_BUILD_DIR``):
 
 * ``libfw_O0.so``, ``libfw_O2.so`` -- the ISR, the runner and the register tables as shared
   libraries at -O0 and -O2 (``make cfw`` builds them; ``load`` builds a missing or stale one);
-* ``replay`` -- replays a golden-vector set (``make replay``; ``rdc.vectors``);
+* ``replay`` -- replays a golden-vector set (``make replay``; ``rdc.io.vectors``);
 * ``replay_san`` -- the same program built with ``-fsanitize=undefined,address
   -fno-sanitize-recover=all``.  The sanitizer build is an executable rather than a library
   because an ASan-instrumented ``.so`` can only be loaded into a Python that was started with

@@ -72,7 +72,7 @@ INT_LIMITS = {
 @dataclass
 class FirmwareConfig:
     """Firmware settings in engineering units.  No field has a default: the scenario
-    (``rdc.schema``) declares the defaults and ``rdc.firmware_map`` builds this record.
+    (``rdc.scenario.schema``) declares the defaults and ``rdc.scenario.firmware_map`` builds this record.
 
     Parameters
     ----------

@@ -67,7 +67,7 @@ def run(scenario=None, overrides=(), reference=False, firmware_c=None, cflags=""
     :class:`RunResult`.  Raises ScenarioError on bad input.  ``firmware_c``: C sources or
     a ``.so`` of an ISR (``rdc_sil.h``) run in place of the model (``rdc-emu run
     --firmware-c``; raises ``rdc.sil.FirmwareCrash`` if it crashes)."""
-    from rdc.run import simulate_scenario
+    from rdc.io.summary import simulate_scenario
 
     sc = load(scenario, overrides)
     fw = None
@@ -96,8 +96,8 @@ def sweep(
     Local on all cores by default (``processes``), on Dask with ``workers`` (a local
     cluster), ``scheduler`` (an address) or ``client`` (a ``distributed.Client``).
     """
-    from rdc.sweep import run_sweep
-    from rdc.sweep_spec import load_sweep
+    from rdc.exec.sweep import run_sweep
+    from rdc.exec.sweep_spec import load_sweep
 
     sw = load_sweep(spec)
     table = run_sweep(

@@ -2,13 +2,13 @@
 
 ``FirmwareConfig`` has no defaults (the scenario schema declares them); tests that build
 a config by hand start from the one the default scenario maps to
-(``rdc.firmware_map.firmware_config(rdc.scenario.loads(""))``).
+(``rdc.scenario.firmware_map.firmware_config(rdc.scenario.loads(""))``).
 """
 
 import dataclasses
 
-from rdc.firmware_map import firmware_config
 from rdc.scenario import loads
+from rdc.scenario.firmware_map import firmware_config
 
 DEFAULT = firmware_config(loads(""))
 

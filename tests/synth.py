@@ -17,7 +17,7 @@ of the ADC full scale (bipolar peak), are
 
 (``theta`` constant within an ISR; ``p`` the pole pairs unless ``electrical=True``), optionally
 plus seeded Gaussian noise.  Codes: ``floor(2^(bits-1) * (1 + x) + 0.5)`` (round half up, as
-``rdc.adc``), clipped to ``0 .. 2^bits - 1``; mid-scale ``2^(bits-1)`` is zero volts.
+``rdc.sim.adc``), clipped to ``0 .. 2^bits - 1``; mid-scale ``2^(bits-1)`` is zero volts.
 
 Loop model
 ----------

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rdc import adc as A
+from rdc.sim import adc as A
 
 BITS = list(range(8, 17))
 

@@ -1,4 +1,4 @@
-"""``rdc-emu run a.toml b.toml ... --out DIR`` (rdc.batch): each run's outputs in
+"""``rdc-emu run a.toml b.toml ... --out DIR`` (rdc.exec.batch): each run's outputs in
 DIR/<stem>/, summary.csv, the same metrics as single runs, bad files named."""
 
 import csv

@@ -141,7 +141,7 @@ def test_bode_bounds_points_and_from_before_measuring(tmp_path, capsys, monkeypa
     def no_measurement(*a, **k):
         raise AssertionError("measured before refusing")
 
-    monkeypatch.setattr("rdc.freqresp.measure", no_measurement)
+    monkeypatch.setattr("rdc.analysis.freqresp.measure", no_measurement)
     out = str(tmp_path / "b")
     _refused(capsys, [*BODE, "--points", "1000000000", "--out", out], "--points", "2..500")
     _refused(capsys, [*BODE, "--points", "100000", "--out", out], "--points")
@@ -160,7 +160,7 @@ def test_bode_bounds_points_and_from_before_measuring(tmp_path, capsys, monkeypa
 
 
 def test_bode_estimate_counts_every_dwell():
-    from rdc import bode
+    from rdc.analysis import bode
 
     f = np.geomspace(0.1, 0.5, 500)
     t, n = bode.estimate_s(f, 16000)

@@ -1,4 +1,4 @@
-"""rdc.calibrate / ``rdc-emu calibrate`` and ``--overlay``: the ellipse fit recovers known
+"""rdc.analysis.calibrate / ``rdc-emu calibrate`` and ``--overlay``: the ellipse fit recovers known
 envelope offsets, imbalance, quadrature and carrier phase within bounds derived from the
 noise and the ADC resolution, and the compensated run's 2nd-harmonic angle error falls by
 at least 10x (20x without noise)."""
@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rdc import scenario as scn
-from rdc.calibrate import (
+from rdc.analysis.calibrate import (
     SETTLE_S,
     angle_error_stats,
     estimate,
@@ -126,7 +126,7 @@ def test_calibrate_command_apply_and_overlay(tmp_path, capsys):
 def test_calibrate_from_a_capture(tmp_path):
     """``calibrate --capture``: the example capture with a quadrature error written into
     it is calibrated from the file alone (excitation channel for the carrier origin)."""
-    from rdc.capture import example_capture, write_capture
+    from rdc.analysis.capture import example_capture, write_capture
 
     cap = example_capture(n_isr=3200)
     q = math.radians(4.0)
@@ -149,7 +149,7 @@ def test_carrier_phase_counts_the_rows_left_out():
     """isr/excitation = 2 and an odd number of settle rows left out: the estimate must not
     turn by 180 deg (it did: carrier_phase counted rows from the first kept one)."""
     from rdc import scenario as scn
-    from rdc.calibrate import estimate, motion_overrides, neutral_overrides
+    from rdc.analysis.calibrate import estimate, motion_overrides, neutral_overrides
 
     over = [
         "adc.samples_per_isr=4",
@@ -167,7 +167,7 @@ def test_carrier_phase_counts_the_rows_left_out():
 def test_angle_error_mean_is_circular():
     """A reference half an electrical turn from the resolver's zero: the error is a
     constant near +-pi plus ripple, not split across the wrap."""
-    from rdc.calibrate import angle_error_stats
+    from rdc.analysis.calibrate import angle_error_stats
 
     t = np.linspace(0, 1, 4000)
     theta = 2 * np.pi * t

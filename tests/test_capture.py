@@ -1,4 +1,4 @@
-"""rdc.capture / ``rdc-emu capture``: a capture at the firmware's own sample instants gives
+"""rdc.analysis.capture / ``rdc-emu capture``: a capture at the firmware's own sample instants gives
 the simulated run's registers bit for bit; a 1 MS/s capture stays within the linear
 interpolation error; bad captures exit 2 naming the problem, nothing written."""
 
@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 from rdc import scenario as scn
-from rdc.adc import adc_code_to_volts, adc_lsb
-from rdc.capture import read_capture, run_capture, sample_instants, write_capture
+from rdc.analysis.capture import read_capture, run_capture, sample_instants, write_capture
 from rdc.cli import main
-from rdc.firmware_map import compile_firmware
-from rdc.simulate import build, simulate
+from rdc.scenario.firmware_map import compile_firmware
+from rdc.sim.adc import adc_code_to_volts, adc_lsb
+from rdc.sim.driver import build, simulate
 
 MOTION = "[motion]\nkind = 'constant'\nspeed_rpm = 900.0\n"
 IMPERFECT = [
@@ -56,7 +56,7 @@ def test_capture_at_the_firmware_instants_is_bit_exact(tmp_path, n_samples):
 
 
 def _analytic(sc, t):
-    """The resolver's signals (rdc.resolver formula, no noise) at times t [s]."""
+    """The resolver's signals (rdc.sim.resolver formula, no noise) at times t [s]."""
     rs = sc["resolver"]
     w = 2 * math.pi * rs["excitation_hz"]
     theta = sc["motion"]["speed_rpm"] * 2 * math.pi / 60 * t * rs["pole_pairs"]
@@ -211,7 +211,7 @@ def test_instants_written_another_way_are_still_the_firmware_instants(tmp_path):
 
 @pytest.mark.parametrize("n", [1000, 1234, 4001, 19999])
 def test_exactly_eight_samples_per_carrier_period_is_accepted(n):
-    from rdc.capture import _check_rate
+    from rdc.analysis.capture import _check_rate
 
     cfg = compile_firmware(scn.loads("")).config
     for t in (np.arange(n) / 64000, np.arange(n) * (1 / 64000), np.linspace(0, (n - 1) / 64000, n)):

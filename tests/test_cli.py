@@ -1,4 +1,4 @@
-"""Tests of the ``rdc-emu`` command line (rdc.cli, rdc.run): outputs, overrides, exit codes.
+"""Tests of the ``rdc-emu`` command line (rdc.cli, rdc.io.summary): outputs, overrides, exit codes.
 
 Most calls go through ``rdc.cli.main(argv)`` in-process (no interpreter start-up, the jitted
 kernels are already loaded); a few run ``python -m rdc.cli`` in a subprocess for the real
@@ -14,10 +14,11 @@ import numpy as np
 import pytest
 
 from firmware_model.registers import STATE_DTYPE
-from rdc import __version__, timeline
+from rdc import __version__
 from rdc.cli import main
 from rdc.scenario import loads
-from rdc.simulate import build, simulate
+from rdc.sim import timeline
+from rdc.sim.driver import build, simulate
 
 SHORT = ["--set", "run.duration_s=0.05"]
 OUTPUTS = [".rdc-emu", "plot.png", "summary.json", "trace.npz"]
@@ -236,7 +237,7 @@ def test_bad_input_subprocess_exit_code(tmp_path):
 
 def test_plot_envelope_keeps_the_peaks():
     """The plot draws at most MAX_PLOT_POINTS points a line, keeping each bin's extremes."""
-    from rdc.plots import MAX_PLOT_POINTS, envelope
+    from rdc.io.plots import MAX_PLOT_POINTS, envelope
 
     t = np.arange(480_001) / 16000
     y = np.sin(2 * np.pi * 3 * t)

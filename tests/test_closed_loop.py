@@ -1,4 +1,4 @@
-"""Tests of the closed loop (rdc.simulate, rdc.timeline): settling, the float twin, the
+"""Tests of the closed loop (rdc.sim.driver, rdc.sim.timeline): settling, the float twin, the
 timeline (sample instants, carrier calibration, command latency), the plant in the loop
 (disturbance observer, two-mass resonance) and determinism.
 
@@ -20,11 +20,11 @@ import pytest
 
 from firmware_model.params import demod_reference
 from firmware_model.registers import STATE_DTYPE
-from rdc import timeline
-from rdc.plant import resonance_hz
-from rdc.run import summarize
+from rdc.io.summary import summarize
 from rdc.scenario import ScenarioError, loads
-from rdc.simulate import build, simulate
+from rdc.sim import timeline
+from rdc.sim.driver import build, simulate
+from rdc.sim.plant import resonance_hz
 
 RPM = 30.0 / math.pi  # rad/s -> rpm
 ISR_HZ = 16000.0
@@ -487,8 +487,8 @@ def test_carrier_table_is_the_carrier_at_the_sample_instants():
     """The loop tabulates the carrier per sample instant (period isr_hz / excitation_hz
     ISRs); it equals the carrier evaluated at the true instant up to the rounding of
     2 pi f t in the direct evaluation (ulp of 2 pi 8 kHz * 60 s ~ 5e-10 rad)."""
-    from rdc.resolver import carrier
-    from rdc.simulate import _carrier_table
+    from rdc.sim.driver import _carrier_table
+    from rdc.sim.resolver import carrier
 
     model = build(
         loads(

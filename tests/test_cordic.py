@@ -43,7 +43,7 @@ from firmware_model.cordic import (
     cordic_gain,
     cordic_inv_gain_q31,
 )
-from rdc.cordic_table import cordic_table
+from rdc.analysis.cordic_table import cordic_table
 
 import ref_cordic as ref
 from corpus import EDGE32

@@ -8,11 +8,11 @@ import control
 import numpy as np
 import pytest
 
-from rdc import ad2s1210
-from rdc import datasheet as ds
 from rdc import scenario as scn
+from rdc.analysis import ad2s1210
+from rdc.analysis import datasheet as ds
+from rdc.analysis.datasheet_report import datasheet_command, fmt
 from rdc.cli import main
-from rdc.datasheet_report import datasheet_command, fmt
 
 PLAN = ds.QUICK
 TRAD = ["firmware.rdc=traditional"]

@@ -1,4 +1,5 @@
-"""rdc.firmware_map: the declared scenario -> FirmwareConfig table, compiler errors named by
+"""rdc.scenario.firmware_map: the declared scenario -> FirmwareConfig table, compiler errors
+named by
 scenario key (issue 11 item 10), and load() accepting only what build() accepts."""
 
 import dataclasses
@@ -9,10 +10,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from firmware_model.params import FirmwareConfig
-from rdc import firmware_map as fm
 from rdc.scenario import ScenarioError, load
-from rdc.schema import SCHEMA, field
-from rdc.simulate import build
+from rdc.scenario import firmware_map as fm
+from rdc.scenario.schema import SCHEMA, field
+from rdc.sim.driver import build
 
 
 def _err(*overrides):

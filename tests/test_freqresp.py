@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from rdc import freqresp as fr
 from rdc import scenario as scn
-from rdc.simulate import build
+from rdc.analysis import freqresp as fr
+from rdc.sim.driver import build
 
 
 def test_fit_phasor_recovers_a_sine():

@@ -1,8 +1,8 @@
-"""rdc.many.simulate_many: the same summaries as each scenario alone, on 1 or 2 processes."""
+"""rdc.exec.many.simulate_many: the same summaries as each scenario alone, on 1 or 2 processes."""
 
 from rdc import scenario as scn
-from rdc.many import simulate_many
-from rdc.sweep_run import run_scenario
+from rdc.exec.many import simulate_many
+from rdc.exec.sweep_run import run_scenario
 
 
 def _scenarios():
@@ -35,7 +35,7 @@ def test_many_equals_each_alone_on_one_and_two_processes():
 def test_bench_command_json(capsys, monkeypatch):
     import json
 
-    from rdc import bench
+    from rdc.analysis import bench
 
     monkeypatch.setattr(bench, "SECONDS", 0.01)
     monkeypatch.setattr(bench, "ROUNDS", 1)

@@ -7,9 +7,9 @@ import tracemalloc
 import pytest
 
 from rdc import scenario as scn
-from rdc import simulate as S
-from rdc.run import run_command
-from rdc.simulate import build, memory_estimate, simulate
+from rdc.cli.run import run_command
+from rdc.sim import driver as S
+from rdc.sim.driver import build, memory_estimate, simulate
 
 
 def test_60_s_run_holds_only_the_recorded_samples():

@@ -1,4 +1,4 @@
-"""The summary's metrics: accumulated in the loop at full ISR rate (rdc.metrics.accumulate)
+"""The summary's metrics: accumulated in the loop at full ISR rate (rdc.sim.metrics.accumulate)
 equal to the offline definition (step_metrics, rms) on the full-rate trace, and the same
 for every run.decimate and run.record."""
 
@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from rdc import scenario
-from rdc import simulate as S
-from rdc.metrics import rms, step_metrics
-from rdc.run import summarize
+from rdc.io.summary import summarize
+from rdc.sim import driver as S
+from rdc.sim.metrics import rms, step_metrics
 
 STEP_KEYS = ("rise_time_s", "overshoot_pct", "settling_time_s", "oscillation_cycles")
 

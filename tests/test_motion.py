@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rdc import motion as M
+from rdc.sim import motion as M
 
 EPS = 2.2e-16
 
@@ -246,7 +246,7 @@ def test_ramp_and_step_through_the_kernel():
     """The simulated rotor (the trace's theta and omega at each ISR's first sample) is the
     closed form: the motion record carries the new keys into the jitted loop."""
     from rdc import scenario as scn
-    from rdc.simulate import build, simulate
+    from rdc.sim.driver import build, simulate
 
     ramp = ["motion.kind=ramp", "motion.speed_rpm=-60", "motion.acceleration_rps2=50",
             "motion.max_speed_rpm=600", "motion.start_s=0.01", "run.duration_s=0.3"]  # fmt: skip

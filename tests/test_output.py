@@ -1,4 +1,4 @@
-"""The output rule of every command (``rdc.output``): the whole set is replaced atomically,
+"""The output rule of every command (``rdc.io.output``): the whole set is replaced atomically,
 foreign directories need --force, interrupted or killed runs leave no temporaries behind."""
 
 import os
@@ -10,8 +10,8 @@ import time
 import numpy as np
 import pytest
 
-from rdc import output
 from rdc.cli import main
+from rdc.io import output
 
 SHORT = ["--set", "run.duration_s=0.02"]
 RUN_SET = [".rdc-emu", "plot.png", "summary.json", "trace.npz"]
@@ -115,7 +115,7 @@ def test_vectors_replaces_a_run_set_and_refuses_foreign_before_simulating(
     def no_simulation(*a, **k):
         raise AssertionError("simulated before checking --out")
 
-    monkeypatch.setattr("rdc.simulate.simulate", no_simulation)
+    monkeypatch.setattr("rdc.sim.driver.simulate", no_simulation)
     assert main(["vectors", "--out", str(mine), *SHORT]) == 2
     assert "--out" in _err_line(capsys)
     assert os.listdir(mine) == ["notes.txt"]

@@ -2,12 +2,12 @@
 
 Each test calls the same function as ``rdc-emu paper`` and asserts its pass
 criterion; the thresholds and their justification live beside the
-measurements in ``rdc/paper.py`` (and are restated here so a failure reads).
+measurements in ``rdc/analysis/paper.py`` (and are restated here so a failure reads).
 """
 
 import pytest
 
-from rdc import paper
+from rdc.analysis import paper
 
 
 @pytest.fixture(scope="module")

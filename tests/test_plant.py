@@ -4,7 +4,7 @@ Tolerances: the linear part is discretised exactly (ZOH), so away from friction 
 simulated trajectory equals the closed form up to floating-point rounding accumulated over the
 steps (each step ~1e-16 relative; a few thousand steps => ~1e-12 relative).  We assert
 1e-10 relative (1e-9 where the closed form itself suffers cancellation), stated per test.
-Friction events carry the sub-step error bounds documented in ``rdc.plant.advance``.
+Friction events carry the sub-step error bounds documented in ``rdc.sim.plant.advance``.
 """
 
 import math
@@ -14,7 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rdc import plant as P
+from rdc.sim import plant as P
 
 DT = 62.5e-6  # 16 kHz control period [s]
 

@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from rdc import resolver as R
+from rdc.sim import resolver as R
 
 N_PER = 64
 N_PERIODS = 4

@@ -20,7 +20,7 @@ from rdc.sil import FirmwareCrash
 from rdc.sil import kernel as kn
 from rdc.sil.build import HEADER, INCLUDE_DIR, prepare
 from rdc.sil.header import example_source
-from rdc.simulate import build, simulate
+from rdc.sim.driver import build, simulate
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ATAN2F = os.path.join(ROOT, "examples", "sil", "atan2f_isr.c")
@@ -308,8 +308,8 @@ def test_sweep_with_c_twin_equals_model(example_isr, tmp_path):
     """The firmware travels with the sweep to the worker processes; the metrics equal
     the model's sweep (C firmware: no saturation counters, fault names or err rms); the
     store's fingerprint includes the firmware, so another firmware does not resume it."""
-    from rdc.sweep import run_sweep
-    from rdc.sweep_spec import SweepError, loads_sweep
+    from rdc.exec.sweep import run_sweep
+    from rdc.exec.sweep_spec import SweepError, loads_sweep
 
     model_rows = run_sweep(loads_sweep(SWEEP), tmp_path / "m", processes=1).to_pylist()
     sw = loads_sweep(SWEEP)

@@ -1,4 +1,4 @@
-"""Sweeps end to end (rdc.sweep): same bits inline, on a process pool, on a Dask
+"""Sweeps end to end (rdc.exec.sweep): same bits inline, on a process pool, on a Dask
 LocalCluster, resumed after SIGKILL, after a lost Dask worker, and row by row with
 ``rdc-emu run``; the output store's rules."""
 
@@ -14,9 +14,9 @@ import time
 import pytest
 
 from rdc.cli import main
-from rdc.sweep import batches, read_results, run_sweep, scenario_toml
-from rdc.sweep_run import METRIC_COLUMNS, metric_columns, run_scenario
-from rdc.sweep_spec import SweepError, loads_sweep
+from rdc.exec.sweep import batches, read_results, run_sweep, scenario_toml
+from rdc.exec.sweep_run import METRIC_COLUMNS, metric_columns, run_scenario
+from rdc.exec.sweep_spec import SweepError, loads_sweep
 
 SMALL = """
 [sweep]
@@ -276,7 +276,7 @@ def test_a_diverging_scenario_is_a_row_with_a_fault(tmp_path):
 
 
 def test_resuming_under_other_code_is_refused(inline, tmp_path, monkeypatch):
-    import rdc.sweep as S
+    import rdc.exec.sweep as S
 
     sw, _ = inline
     run_sweep(sw, tmp_path / "o", processes=1)
@@ -299,8 +299,8 @@ def test_no_default_figure_is_not_a_crash(tmp_path):
 
 def test_workers_run_the_code_of_the_call(monkeypatch):
     """A fresh pool per call: a patch made between two calls is what the workers run."""
-    import rdc.sweep_run as R
-    from rdc.many import simulate_many
+    import rdc.exec.sweep_run as R
+    from rdc.exec.many import simulate_many
 
     scs = [scn_load(["run.duration_s=0.01"]) for _ in range(4)]
     simulate_many(scs, processes=2, chunk=1)

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from rdc import scenario
-from rdc.freqresp import fit_phasor, measure
-from rdc.simulate import build, simulate
+from rdc.analysis.freqresp import fit_phasor, measure
+from rdc.sim.driver import build, simulate
 
 POLE_PAIRS = range(1, 9)
 SPEED = 600 * math.pi / 30  # mean speed [rad/s]

@@ -1,4 +1,4 @@
-"""rdc.vectors and build/replay: golden vectors written from the numba model replay bit for bit
+"""rdc.io.vectors and build/replay: golden vectors written from the numba model replay bit for bit
 through the C ISR; a changed register makes replay fail at exactly that ISR and name it; the
 sanitizer build (-fsanitize=undefined,address) replays vector sets of every mode with no
 report; the set is written atomically and reads back unchanged."""
@@ -18,7 +18,7 @@ from firmware_model import ctwin
 from firmware_model import params as P
 from firmware_model.registers import STATE_DTYPE, new_state
 from firmware_model.runner import run_firmware
-from rdc.vectors import read_vectors, write_vectors
+from rdc.io.vectors import read_vectors, write_vectors
 
 # One configuration per mode combination that matters to the C code paths.
 VECTOR_CONFIGS = [

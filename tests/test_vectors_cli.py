@@ -8,8 +8,8 @@ from firmware_model import ctwin
 from firmware_model.runner import run_firmware
 from rdc import scenario as scn
 from rdc.cli import main
-from rdc.simulate import build
-from rdc.vectors import read_vectors
+from rdc.io.vectors import read_vectors
+from rdc.sim.driver import build
 
 
 def test_vectors_replay_through_the_numba_runner(tmp_path):
@@ -63,7 +63,7 @@ def test_vectors_memory_check_holds_for_the_real_peak(tmp_path, capsys):
     within the estimate the check uses."""
     import tracemalloc
 
-    from rdc.vectors import peak_bytes
+    from rdc.io.vectors import peak_bytes
 
     out = tmp_path / "vec"
     assert main(["vectors", "--out", str(out), "--set", "run.duration_s=770"]) == 2

@@ -5,7 +5,7 @@ import pytest
 
 from firmware_model.registers import FAULT_AMP_LOW
 from rdc import scenario as scn
-from rdc.simulate import build, simulate
+from rdc.sim.driver import build, simulate
 
 
 @pytest.mark.parametrize("fault", ["sin_open", "cos_open", "both_open", "excitation_lost"])

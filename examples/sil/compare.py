@@ -8,10 +8,10 @@ import math
 import os
 import sys
 
-from rdc.plots import new_figure
+from rdc.io.plots import new_figure
 from rdc.scenario import loads
 from rdc.sil.build import prepare
-from rdc.simulate import build, simulate
+from rdc.sim.driver import build, simulate
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RPM = 30.0 / math.pi

@@ -3,7 +3,7 @@
  *
  * Usage: replay DIR
  *
- * DIR is a vector set written by rdc.vectors.write_vectors():
+ * DIR is a vector set written by rdc.io.vectors.write_vectors():
  *   params.csv   name,value          every fw_params_t register
  *   tables.csv   table,index,value   demod_ref (index m * n_samples + j),
  *                                    atan_table, sin_table, atan2_coefs_q31,
@@ -331,7 +331,7 @@ int main(int argc, char **argv)
     int64_t k;
 
     if (argc != 2) {
-        fprintf(stderr, "usage: %s DIR   (a vector set written by rdc.vectors.write_vectors)\n",
+        fprintf(stderr, "usage: %s DIR   (a vector set written by rdc.io.vectors.write_vectors)\n",
                 argc > 0 ? argv[0] : "replay");
         return 2;
     }

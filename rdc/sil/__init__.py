@@ -10,8 +10,6 @@
 Importing this package loads neither numba nor the compiler.
 """
 
+from rdc.errors import FirmwareCrash
 
-class FirmwareCrash(RuntimeError):
-    """The user's firmware crashed or hung in its child process (the CLI exits 3)."""
-
-    exit_code = 3
+__all__ = ["FirmwareCrash"]

@@ -120,10 +120,10 @@ def write_header(dest, compiled=None, label="<default>"):
 
 def header_command(path, out_dir, overrides, force=False):
     """``rdc-emu sil-header [SCENARIO] --out DIR``: rdc_sil.h and the scenario's
-    example_isr.c into DIR (the output rule of ``rdc.output``)."""
+    example_isr.c into DIR (the output rule of ``rdc.io.output``)."""
     from rdc import scenario as scn
-    from rdc.output import check_out_dir, output_dir
-    from rdc.simulate import build
+    from rdc.io.output import check_out_dir, output_dir
+    from rdc.sim.driver import build
 
     sc = scn.load(path, overrides)
     check_out_dir(out_dir, force)

@@ -1,6 +1,6 @@
 """The closed loop with a C ISR (``rdc_sil.h``) in place of the numba firmware model.
 
-``closed_loop_kernel_c`` is ``rdc.timeline.closed_loop_kernel`` event for event (the same
+``closed_loop_kernel_c`` is ``rdc.sim.timeline.closed_loop_kernel`` event for event (the same
 plant, resolver, ADC, latency and trace arithmetic, so the C twin behind the ABI gives the
 model's trace bit for bit; ``tests/test_sil.py`` checks), with the ISR step replaced by a
 call through a C function pointer.  The pointer and the buffers it gets are passed as
@@ -8,7 +8,7 @@ integer addresses (``call_isr``, an LLVM ``inttoptr`` + call), so nothing about 
 library is baked into the compiled code: the kernel is cached on disk like the others and
 the same machine code serves every firmware.  A call costs the C function plus about 2 ns.
 
-Records (besides those of ``rdc.timeline``):
+Records (besides those of ``rdc.sim.timeline``):
 
 * ``SIL_IN_DTYPE`` / ``SIL_OUT_DTYPE``: ``rdc_sil_in`` / ``rdc_sil_out``, field for field
   (natural alignment, 64-bit pointers; ``rdc.sil.build`` checks the host).
@@ -26,8 +26,8 @@ from numba.extending import intrinsic
 
 from firmware_model.convert import velocity_reg
 from firmware_model.qmath import angle_diff
-from rdc.metrics import accumulate
-from rdc.timeline import (
+from rdc.sim.metrics import accumulate
+from rdc.sim.timeline import (
     C_V_EST,
     TRACE_COLUMNS,
     event_loop,
@@ -78,11 +78,11 @@ PHASE_SETUP, PHASE_RESET, PHASE_LOOP, PHASE_BENCH, PHASE_DONE = 0, 1, 2, 3, 4
 # SIL_IN/SIL_OUT record each (arrays of length 1, so their addresses can be taken);
 # ``counter``: int64[2] in memory shared with the parent; ``lstate``: SIL_LOOP_DTYPE[1].
 # ``adc``: int32 (2, N) scratch for this ISR's SIN and COS codes (the kernel allocates
-# nothing: it runs without numba's reference counting, as rdc.timeline's does).
+# nothing: it runs without numba's reference counting, as rdc.sim.timeline's does).
 Sil = namedtuple("Sil", "fn state inp out counter lstate adc")
 # The first ISRs' inputs: adc int32 (n, 2, N), i_fb int32 (n,), v_cmd int64, v_rpm float64.
 Bench = namedtuple("Bench", "adc i_fb v_cmd v_rpm")
-# ``trace``: float64 (len(SIL_COLUMNS), n_rec); ``metrics``: rdc.metrics.METRICS_DTYPE.
+# ``trace``: float64 (len(SIL_COLUMNS), n_rec); ``metrics``: rdc.sim.metrics.METRICS_DTYPE.
 SilRecording = namedtuple("SilRecording", "trace metrics")
 
 
@@ -108,7 +108,7 @@ def closed_loop_kernel_c(
 ):
     """Advance the closed loop by ``n`` ISRs from ISR ``k0``, the ISR a C function.
 
-    As ``rdc.timeline.closed_loop_kernel`` (``noise``, ``plant`` ... ``dist``), with ``sil``
+    As ``rdc.sim.timeline.closed_loop_kernel`` (``noise``, ``plant`` ... ``dist``), with ``sil``
     (``Sil``) instead of the firmware record, ``rec`` a ``SilRecording`` and ``bench``
     receiving the inputs of ISRs 0 .. len(bench.i_fb) - 1.
     """
@@ -142,8 +142,8 @@ def closed_loop_kernel_c(
 @njit(cache=True, inline="always")
 def _run_c_isr(k, keep, row, t_rec, t_ev, fw, adc_s, adc_c, cfg, loop, scales, cmd, rec):
     """One call of the C ISR (``fw = (sil, bench)``), its trace column (``keep``: at
-    ``row``) and the metrics: the arithmetic of ``rdc.timeline._run_isr`` on the ABI's
-    outputs; ``rdc.timeline.event_loop`` calls it at each period's last sample."""
+    ``row``) and the metrics: the arithmetic of ``rdc.sim.timeline._run_isr`` on the ABI's
+    outputs; ``rdc.sim.timeline.event_loop`` calls it at each period's last sample."""
     sil, bench = fw
     if cfg.prescribed != 0:
         vq = 0

@@ -1,7 +1,7 @@
 """``simulate_c(model, firmware)``: the closed loop of a scenario with a C ISR.
 
 The scenario becomes kernel inputs exactly as for the model
-(``rdc.simulate.kernel_inputs``; the firmware record is simply not used), the noise is
+(``rdc.sim.driver.kernel_inputs``; the firmware record is simply not used), the noise is
 drawn per chunk from the same generator, and the loop runs in a child process
 (``rdc.sil.child``) that loads the library, checks its symbols and ABI version, resets
 the state and calls ``rdc.sil.kernel.closed_loop_kernel_c`` chunk by chunk.  The trace
@@ -19,12 +19,12 @@ import time
 
 import numpy as np
 
-from rdc import simulate as sim
-from rdc.metrics import METRICS_DTYPE, finish
 from rdc.scenario import ScenarioError
 from rdc.sil import kernel as kn
 from rdc.sil.build import ABI_VERSION, KEY, SYMBOLS
 from rdc.sil.child import run_isolated, shared_zeros
+from rdc.sim import driver as sim
+from rdc.sim.metrics import METRICS_DTYPE, finish
 
 BENCH_ISRS = 16384
 BENCH_REPEAT = 3
@@ -93,7 +93,7 @@ def _new_state(lib, counter):
 
 def simulate_c(model, firmware, progress=None):
     """Run ``model``'s scenario with the C ISR ``firmware`` (``rdc.sil.build.FirmwareC``);
-    a ``rdc.simulate.Result`` whose trace holds ``kernel.SIL_COLUMNS`` (``p_est`` and
+    a ``rdc.sim.driver.Result`` whose trace holds ``kernel.SIL_COLUMNS`` (``p_est`` and
     ``v_est`` only when the firmware reported estimates), ``regs`` and ``fw_state`` None,
     ``extra["firmware_c"]`` what summary.json records of the firmware."""
     sc = model.scenario

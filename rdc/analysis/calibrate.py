@@ -1,0 +1,362 @@
+"""``rdc-emu calibrate``: estimate the resolver compensation from the demodulated envelopes.
+
+The firmware (compensation off) runs over whole slow electrical turns of prescribed
+constant-speed motion (or over a capture, ``--capture``); the demodulated pair
+``(sin_res, cos_res)`` traces the envelope ellipse::
+
+    sin_res = o_s + a sin(theta),    cos_res = o_c + b cos(theta + q)
+
+A linear least-squares conic ``A x^2 + B x y + C y^2 + D x + E y = 1`` (x, y in fractions
+of ADC full scale) gives the centre ``(o_s, o_c)`` and, centred and normalised to
+``A' u^2 + B' u v + C' v^2 = 1``: ``A' = 1/(a cos q)^2``, ``C' = 1/(b cos q)^2``,
+``B' = 2 sin q / (a b cos^2 q)``, so ``sin q = B' / (2 sqrt(A' C'))``.  The compensation
+(``firmware_model.compensation``) is then ``comp_offset_* = o_*``, ``comp_gain_cos = a/b``,
+``comp_quadrature_deg = q``.  Uncertainties (1 sigma) propagate the conic's least-squares
+covariance through that map (finite differences); the residual is the rms of the
+compensated radius about its mean.
+
+The carrier phase (``firmware.carrier_phase_deg``) is estimated when the sample instants
+see more than one carrier phase (``adc.samples_per_isr`` >= 2): the raw samples regressed
+on ``E_k sin(w t)``, ``E_k cos(w t)`` (``E_k`` the ISR's demodulated envelope) give the
+phase of the carrier at the samples; the offsets are rescaled to the demodulation with the
+new phase (the envelope scales by ``cos`` of the phase error).
+"""
+
+import math
+import os
+
+import numpy as np
+
+from rdc import scenario as scn
+from rdc.scenario.schema import FIELDS
+
+ARCMIN = 180.0 / math.pi * 60.0
+COMP_KEYS = ("comp_offset_sin", "comp_offset_cos", "comp_gain_cos", "comp_quadrature_deg")
+TURN_S = 0.05  # one electrical turn per 50 ms: 20 Hz, far inside the tracking bandwidth
+TURNS = 4
+SETTLE_S = 0.02  # the tracking loop's start-up from rest, excluded from the statistics
+
+
+def _conic_params(coef):
+    """(o_s, o_c, a, b, q) of conic coefficients ``(A, B, C, D, E)`` (module docstring)."""
+    A, B, C, D, E = coef
+    x0, y0 = np.linalg.solve([[2 * A, B], [B, 2 * C]], [-D, -E])
+    k = 1.0 - (A * x0 * x0 + B * x0 * y0 + C * y0 * y0 + D * x0 + E * y0)
+    a_, b_, c_ = A / k, B / k, C / k
+    sq = b_ / (2.0 * math.sqrt(a_ * c_))
+    q = math.asin(max(-1.0, min(1.0, sq)))
+    a = 1.0 / (math.cos(q) * math.sqrt(a_))
+    b = 1.0 / (math.cos(q) * math.sqrt(c_))
+    return np.array([x0, y0, a, b, q])
+
+
+def fit_ellipse(x, y):
+    """Fit the envelope ellipse to ``x = sin_res``, ``y = cos_res`` (fractions of ADC full
+    scale).  Returns a dict: ``offset_sin``, ``offset_cos``, ``amp_sin``, ``amp_cos``,
+    ``gain_cos`` (a / b), ``quadrature_deg``, their 1-sigma ``sigma_*`` and the
+    ``residual_rms`` (fraction of full scale) and ``points``."""
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    m = np.column_stack([x * x, x * y, y * y, x, y])
+    coef, *_ = np.linalg.lstsq(m, np.ones_like(x), rcond=None)
+    res = m @ coef - 1.0
+    dof = max(1, x.size - 5)
+    cov = np.linalg.pinv(m.T @ m) * float(res @ res) / dof
+    p = _conic_params(coef)
+    jac = np.zeros((5, 5))
+    for i in range(5):
+        h = 1e-6 * max(abs(coef[i]), 1e-12)
+        d = np.zeros(5)
+        d[i] = h
+        jac[:, i] = (_conic_params(coef + d) - _conic_params(coef - d)) / (2 * h)
+    sig = np.sqrt(np.maximum(np.diag(jac @ cov @ jac.T), 0.0))
+    o_s, o_c, a, b, q = p
+    u = x - o_s
+    v = (y - o_c) * (a / b) / math.cos(q) + u * math.tan(q)
+    r = np.hypot(u, v)
+    gain = a / b
+    sig_gain = gain * math.hypot(sig[2] / a, sig[3] / b)
+    return {
+        "offset_sin": float(o_s),
+        "offset_cos": float(o_c),
+        "amp_sin": float(a),
+        "amp_cos": float(b),
+        "gain_cos": float(gain),
+        "quadrature_deg": math.degrees(q),
+        "sigma_offset_sin": float(sig[0]),
+        "sigma_offset_cos": float(sig[1]),
+        "sigma_gain_cos": float(sig_gain),
+        "sigma_quadrature_deg": math.degrees(sig[4]),
+        "residual_rms": float(np.std(r)),
+        "points": int(x.size),
+    }
+
+
+def carrier_phase(adc_sin, adc_cos, env_sin, env_cos, cfg, isr_index=None):
+    """The carrier phase at the firmware's samples [deg] (module docstring), or None when
+    the samples see a single carrier phase (not observable).  ``isr_index``: the ISR number
+    of each row (default 0, 1, ...): the carrier's phase at a row depends on it modulo
+    ``isr_hz / excitation_hz``, so rows left out before must be counted (an odd number
+    dropped at a ratio of 2 would turn the estimate by 180 deg)."""
+    from rdc.analysis.capture import sample_offsets
+
+    n, n_s = adc_sin.shape
+    if n_s < 2:
+        return None
+    mid = 2.0 ** (cfg.adc_bits - 1)
+    T = 1.0 / cfg.isr_hz
+    m_ph = round(cfg.isr_hz / cfg.excitation_hz)
+    k = np.arange(n) if isr_index is None else np.asarray(isr_index)
+    t = (k % m_ph)[:, None] * T + sample_offsets(cfg)[None, :]
+    w = 2 * math.pi * cfg.excitation_hz
+    rows = []
+    for codes, env, ch in ((adc_sin, env_sin, 0), (adc_cos, env_cos, 1)):
+        e = np.repeat(np.asarray(env, float)[:, None], n_s, axis=1)
+        ones = np.ones_like(e)
+        rows.append(
+            (
+                np.column_stack(
+                    [
+                        (e * np.sin(w * t)).ravel(),
+                        (e * np.cos(w * t)).ravel(),
+                        (ones * (ch == 0)).ravel(),
+                        (ones * (ch == 1)).ravel(),
+                    ]
+                ),
+                (codes - mid).ravel(),
+            )
+        )
+    x = np.vstack([r[0] for r in rows])
+    y = np.concatenate([r[1] for r in rows])
+    if np.linalg.cond(x[:, :2].T @ x[:, :2]) > 1e8:
+        return None
+    (a, b, *_), *_ = np.linalg.lstsq(x, y, rcond=None)
+    return math.degrees(math.atan2(b, a))
+
+
+def remove_mean_angle(e):
+    """Angle errors [rad] with their circular mean removed, wrapped to [-pi, pi): an offset
+    of the reference (an encoder zero half a turn from the resolver's) must not split the
+    errors across the wrap, as subtracting the arithmetic mean of wrapped values would."""
+    e = np.asarray(e, float)
+    if e.size == 0:
+        return e
+    c = np.angle(np.mean(np.exp(1j * e)))
+    return (e - c + math.pi) % (2 * math.pi) - math.pi
+
+
+def angle_error_stats(trace, pole_pairs, skip_s=0.0):
+    """The electrical angle error ``pp (p_est - theta)`` (wrapped) where the reference is
+    known and ``t >= t0 + skip_s``: rms, max and the electrical harmonics 1..10 (``h1``,
+    ``h2`` separately) [arcmin] (projections on ``exp(i k pp theta)`` over the rows)."""
+    t = np.asarray(trace["t"])
+    th = np.asarray(trace["theta"])
+    ok = np.isfinite(th) & (t >= t[0] + skip_s)
+    e = remove_mean_angle(pole_pairs * (np.asarray(trace["p_est"])[ok] - th[ok]))
+    ang = pole_pairs * th[ok]
+    h = [2.0 * abs(np.mean(e * np.exp(-1j * k * ang))) * ARCMIN for k in range(1, 11)]
+    return {
+        "rms_arcmin": float(np.sqrt(np.mean(e * e)) * ARCMIN),
+        "max_arcmin": float(np.max(np.abs(e)) * ARCMIN),
+        "h1_arcmin": float(h[0]),
+        "h2_arcmin": float(h[1]),
+        "harmonics_arcmin": [float(x) for x in h],  # electrical orders 1..10
+        "rows": int(ok.sum()),
+    }
+
+
+def settle_s(trace):
+    """The start of a capture left out of the statistics: the tracking loop's start-up
+    (``SETTLE_S``), at most a quarter of the capture."""
+    t = np.asarray(trace["t"])
+    return min(SETTLE_S, 0.25 * (t[-1] - t[0])) if t.size else 0.0
+
+
+def neutral_overrides():
+    """Compensation off (the fit needs the raw envelopes)."""
+    return [("firmware", k, FIELDS["firmware"][k].default) for k in COMP_KEYS]
+
+
+def motion_overrides(sc):
+    """Prescribed slow constant-speed motion over ``TURNS`` electrical turns after
+    ``SETTLE_S``; the command and disturbance back at their defaults (unused)."""
+    pp = sc["resolver"]["pole_pairs"]
+    out = [(s, f.key, f.default) for s in ("command", "disturbance") for f in FIELDS[s].values()]
+    out += [
+        ("motion", "kind", "constant"),
+        ("motion", "speed_rpm", 60.0 / (TURN_S * pp)),
+        ("motion", "amplitude_deg", 0.0),
+        ("motion", "frequency_hz", 0.0),
+        ("run", "duration_s", SETTLE_S + TURNS * TURN_S),
+        ("run", "decimate", 1),
+        ("run", "record", True),
+    ]
+    return out
+
+
+def _simulate(sc):
+    from rdc.sim.driver import build, simulate
+
+    model = build(sc)
+    res = simulate(model, record_regs=True, record_inputs=True)
+    ins = res.extra["inputs"]
+    return model.compiled, res.trace, res.regs, ins["adc_sin"], ins["adc_cos"]
+
+
+def measure(sc, capture=None):
+    """Run the firmware (compensation off) on the scenario's calibration motion or on a
+    capture ``(cap, sc)``; ``(compiled, trace, regs, adc_sin, adc_cos, skip_s)``."""
+    if capture is None:
+        return (*_simulate(sc), SETTLE_S)
+    from firmware_model.runner import run_firmware
+    from rdc.analysis.capture import firmware_inputs, trace_from_registers
+    from rdc.scenario.firmware_map import compile_firmware
+
+    compiled = compile_firmware(sc)
+    adc_sin, adc_cos, t_first, theta = firmware_inputs(capture, sc, compiled)
+    n = t_first.size
+    regs, _ = run_firmware(compiled, adc_sin, adc_cos, np.zeros(n), np.zeros(n))
+    trace = trace_from_registers(regs, compiled, t_first, theta)
+    return compiled, trace, regs, adc_sin, adc_cos, settle_s(trace)
+
+
+def _refuse_clipped(compiled, adc_sin, adc_cos, regs, capture):
+    """An ellipse fitted to clipped envelopes gives a wrong calibration: refuse (exit 2)
+    when an ADC code sits at a rail or the demodulation saturated in the fitted rows."""
+    top = (1 << compiled.config.adc_bits) - 1
+    rails = int(np.count_nonzero((adc_sin <= 0) | (adc_sin >= top)))
+    rails += int(np.count_nonzero((adc_cos <= 0) | (adc_cos >= top)))
+    sat = int(regs["sat_demod"][-1] - regs["sat_demod"][0]) if regs.size else 0
+    if rails or sat:
+        raise scn.ScenarioError(
+            "capture" if capture is not None else "scenario",
+            "the calibration run",
+            "ADC codes within the converter's range (no sample at a rail, no saturated "
+            "demodulation) over the fitted turn",
+            f"has {rails} ADC samples at a rail and {sat} saturated demodulations over the "
+            "fitted turn: the envelopes are clipped and an ellipse fit of them is wrong; "
+            "lower the signal (resolver.excitation_v, resolver.ratio) or raise "
+            "adc.full_scale_v",
+        )
+
+
+def estimate(sc, capture=None):
+    """The calibration of a resolved scenario (or capture): ``(fit, settings, data)`` with
+    the ellipse fit, the ``[firmware]`` settings to apply and the measured run."""
+    data = measure(sc, capture)
+    compiled, trace, regs, adc_sin, adc_cos, skip = data
+    rows = np.asarray(trace["t"]) >= trace["t"][0] + skip
+    _refuse_clipped(compiled, adc_sin[rows], adc_cos[rows], regs[rows], capture)
+    x = regs["sin_res"][rows] / 2.0**31
+    y = regs["cos_res"][rows] / 2.0**31
+    fit = fit_ellipse(x, y)
+    cfg = compiled.config
+    phase = carrier_phase(adc_sin[rows], adc_cos[rows], x, y, cfg, np.flatnonzero(rows))
+    scale = 1.0
+    settings = {}
+    if phase is not None:
+        fit["carrier_phase_deg"] = phase
+        scale = 1.0 / math.cos(math.radians(phase - cfg.carrier_phase_deg))
+        settings["carrier_phase_deg"] = round(((phase + 180.0) % 360.0) - 180.0, 6)
+    settings.update(
+        {
+            "comp_offset_sin": fit["offset_sin"] * scale,
+            "comp_offset_cos": fit["offset_cos"] * scale,
+            "comp_gain_cos": fit["gain_cos"],
+            "comp_quadrature_deg": fit["quadrature_deg"],
+        }
+    )
+    return fit, settings, data
+
+
+def _toml(settings):
+    lines = ["# rdc-emu calibrate: apply with  rdc-emu run SCENARIO --overlay calibration.toml"]
+    lines.append("[firmware]")
+    lines += [f"{k} = {float(v)!r}" for k, v in settings.items()]
+    return "\n".join(lines) + "\n"
+
+
+def _figure(path, before, after, stats):
+    from rdc.io.plots import new_figure
+
+    fig = new_figure(figsize=(11, 5))
+    ax = fig.subplots(1, 2)
+    for (reg, _tr, _), label in ((before, "before"), (after, "after")):
+        ax[0].plot(reg["sin_res"] / 2**31, reg["cos_res"] / 2**31, ".", ms=1, label=label)
+    ax[0].set_xlabel("sin_res [FS]")
+    ax[0].set_ylabel("cos_res [FS]")
+    ax[0].set_aspect("equal")
+    ax[0].legend()
+    for (_, tr, pp), label, s in ((before, "before", stats[0]), (after, "after", stats[1])):
+        th = np.asarray(tr["theta"])
+        ok = np.isfinite(th)
+        e = remove_mean_angle(pp * (np.asarray(tr["p_est"])[ok] - th[ok])) * ARCMIN
+        a = np.degrees((pp * th[ok]) % (2 * math.pi))
+        lab = f"{label}: h1 {s['h1_arcmin']:.3g}', h2 {s['h2_arcmin']:.3g}'"
+        ax[1].plot(a, e, ".", ms=1, label=lab)
+    ax[1].set_xlabel("electrical angle [deg]")
+    ax[1].set_ylabel("angle error [arcmin, elec]")
+    ax[1].legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+
+
+def calibrate_command(
+    path, out_dir, overrides=(), apply=False, capture=None, mapping="", scale=1.0, force=False
+):
+    """``rdc-emu calibrate [SCENARIO] --out DIR [--apply] [--capture FILE]``."""
+    from rdc.io.output import check_out_dir, output_dir, write_json
+
+    overrides = list(overrides)
+    base = scn.load(path, overrides)
+    cap = None
+    if capture is not None:
+        from rdc.analysis.capture import parse_map, read_capture
+
+        cap = read_capture(capture, parse_map(mapping), scale)
+        sc = scn.load(path, [*overrides, *neutral_overrides()])
+        from rdc.analysis.capture import refuse_input_inside
+
+        refuse_input_inside(capture, out_dir)
+    else:
+        sc = scn.load(path, [*overrides, *motion_overrides(base), *neutral_overrides()])
+    check_out_dir(out_dir, force)
+    fit, settings, data = estimate(sc, cap)
+    pp = sc["resolver"]["pole_pairs"]
+    report = {"estimates": fit, "firmware": settings, "source": capture or "scenario"}
+    before = after = None
+    if apply:
+        applied = scn.load(
+            path,
+            [*overrides, *([] if cap else motion_overrides(base))]
+            + [("firmware", k, v) for k, v in settings.items()],
+        )
+        data2 = measure(applied, cap)
+        skip = data[5]
+        if np.any(np.isfinite(data[1]["theta"])):
+            before = angle_error_stats(data[1], pp, skip)
+            after = angle_error_stats(data2[1], pp, skip)
+            report["angle_error_before"] = before
+            report["angle_error_after"] = after
+    with output_dir(out_dir, "calibrate", force) as tmp:
+        with open(os.path.join(tmp, "calibration.toml"), "w") as f:
+            f.write(_toml(settings))
+        write_json(os.path.join(tmp, "calibration.json"), report)
+        if before is not None:
+            _figure(
+                os.path.join(tmp, "calibration.png"),
+                (data[2], data[1], pp),
+                (data2[2], data2[1], pp),
+                (before, after),
+            )
+    print(f"rdc-emu calibrate -> {out_dir}/  calibration.toml, calibration.json")
+    for k, v in settings.items():
+        print(f"  firmware.{k} = {v:.6g}")
+    print(f"  fit residual {fit['residual_rms']:.3g} FS over {fit['points']} ISRs")
+    if before is not None:
+        print(
+            f"  angle error 1st / 2nd harmonic: {before['h1_arcmin']:.3g} / "
+            f"{before['h2_arcmin']:.3g} arcmin -> {after['h1_arcmin']:.3g} / "
+            f"{after['h2_arcmin']:.3g} arcmin (elec)"
+        )
+    return 0

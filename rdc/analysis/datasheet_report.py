@@ -1,0 +1,287 @@
+"""``rdc-emu datasheet``: the measured columns (``rdc.analysis.datasheet``), the AD2S1210 column
+(``rdc.analysis.ad2s1210``), and the files: ``datasheet.md``, ``datasheet.json`` and the figures."""
+
+import math
+import os
+import time
+
+import numpy as np
+
+from rdc import scenario as scn
+from rdc.analysis import ad2s1210
+from rdc.analysis import datasheet as ds
+from rdc.analysis import freqresp as fr
+from rdc.io.output import check_out_dir, output_dir, write_json
+
+PARTS = (ad2s1210.PART,)
+FIGURES = ("accuracy.png", "ramp.png", "steps.png", "bandwidth.png")
+
+
+def _part(option, value):
+    if value is not None and value not in PARTS:
+        raise scn.ScenarioError(option, value, "one of " + ", ".join(PARTS))
+
+
+def _title(base):
+    fw, adc = base["firmware"], base["adc"]
+    return (
+        f"{fw['rdc']} RDC, {fw['bandwidth_hz']:g} Hz, {fw['angle']} angle, "
+        f"{adc['bits']}-bit ADC, {base['run']['isr_hz'] / 1e3:g} kHz ISR"
+    )
+
+
+def build_datasheet(sc, compare=None, match=None, plan=ds.DEFAULT_PLAN, processes=None):
+    """The datasheet of scenario ``sc``: ``(json object, sheets)``; ``sheets`` maps a
+    column name to its :class:`rdc.analysis.datasheet.Sheet` (for the figures).  ``match`` implies
+    ``compare`` of the same part."""
+    _part("--compare", compare)
+    _part("--match", match)
+    base = ds.converter_scenario(sc)
+    part = match or compare
+    bits = ad2s1210.resolution_for(base["adc"]["bits"]) if part else None
+    matched = ds.matched_scenario(base, bits) if match else None  # refused before measuring
+    t0 = time.perf_counter()
+    sheets = {"this firmware": ds.measure(base, plan, processes)}
+    out = {
+        "title": _title(base),
+        "scenario": sc,
+        "gains": {
+            "kp": sheets["this firmware"].loop.kp,
+            "ki": sheets["this firmware"].loop.ki,
+            "kii": sheets["this firmware"].loop.kii,
+        },  # fmt: skip
+        "loop_type": 3 if sheets["this firmware"].loop.type3 else 2,
+        "figures": sheets["this firmware"].figures,
+    }
+    if part:
+        out["compare"] = {part: ad2s1210.figures(bits)}
+    if match:
+        name = f"traditional, matched to {part.upper()} {bits}-bit"
+        sheets[name] = ds.measure(matched, plan, processes)
+        lp = sheets[name].loop
+        out["match"] = {
+            part: {
+                "resolution_bits": bits,
+                "gains": {"kp": lp.kp, "ki": lp.ki, "kii": 0.0},
+                "how": "firmware.rdc = traditional, K_I = Ka and K_P = Ka t1 (AD2S1210 "
+                "Table 29): (K_P s + K_I) / s^2 = Ka (1 + s t1) / s^2; the lag pole 1/t2 "
+                "has no counterpart in a PI + integrator (quantised gains above)",
+                "figures": sheets[name].figures,
+            }
+        }
+    out["runs"] = sum(s.runs for s in sheets.values())
+    out["wall_s"] = time.perf_counter() - t0
+    return _finite(out), sheets
+
+
+def _finite(o):
+    """``o`` with every non-finite float replaced by None (JSON has no inf or NaN)."""
+    if isinstance(o, dict):
+        return {k: _finite(v) for k, v in o.items()}
+    if isinstance(o, list | tuple):
+        return [_finite(v) for v in o]
+    if isinstance(o, float) and not math.isfinite(o):
+        return None
+    return o
+
+
+# --------------------------------------------------------------------------------------
+# The table
+# --------------------------------------------------------------------------------------
+
+
+def fmt(v):
+    """A figure's value for the table: 4 significant digits, dicts as ``a / b``."""
+    if v is None:
+        return "n/a"
+    if isinstance(v, dict):
+        return " / ".join(fmt(x) for x in v.values())
+    if isinstance(v, int):
+        return str(v)
+    if v == 0:
+        return "0"
+    if abs(v) >= 1e7 or abs(v) < 1e-3:
+        return f"{v:.3e}"
+    if abs(v) >= 1e4:
+        digits = 3 - int(math.floor(math.log10(abs(v))))
+        return f"{round(v, digits):,.0f}"
+    return f"{v:.4g}"
+
+
+def _compare_cell(e):
+    pub, ana = e.get("published"), e.get("analytic")
+    if pub is not None and ana is not None and fmt(pub) != fmt(ana):
+        return f"{fmt(pub)} ({fmt(ana)})"
+    if pub is None and ana is not None:
+        return f"({fmt(ana)})"
+    return fmt(e["value"])
+
+
+def columns(obj):
+    """(header, figures, cell formatter) per column of the table."""
+    cols = [("this firmware", obj["figures"], lambda e: fmt(e["value"]))]
+    for part, m in obj.get("match", {}).items():
+        cols.append(
+            (f"traditional matched to {part.upper()}", m["figures"], lambda e: fmt(e["value"]))
+        )
+    for part, figs in obj.get("compare", {}).items():
+        bits = figs["resolution_bits"]["value"]
+        cols.append((f"{part.upper()} {bits}-bit, published (analytic)", figs, _compare_cell))
+    return cols
+
+
+def table(obj):
+    """The specifications table (markdown): one row per figure, a note number per row."""
+    cols = columns(obj)
+    head = "| Parameter | " + " | ".join(c[0] for c in cols) + " | Unit | Note |"
+    lines = [head, "|---|" + "---|" * len(cols) + "---|---|"]
+    for i, (key, label, unit) in enumerate(ds.ROWS, 1):
+        cells = " | ".join(f(figs[key]) for _, figs, f in cols)
+        lines.append(f"| {label} | {cells} | {unit} | {i} |")
+    return "\n".join(lines) + "\n"
+
+
+def markdown(obj):
+    cols = columns(obj)
+    out = [
+        f"# Datasheet: {obj['title']}",
+        "",
+        "Measured by `rdc-emu datasheet` on the bit-accurate firmware under prescribed motion "
+        "(a resolver simulator); angles, rates and accelerations of the resolver signal "
+        f"(electrical), speeds in rpm mechanical. Loop type {obj['loop_type']}; quantised "
+        f"gains K_P = {obj['gains']['kp']:.6g} 1/s, K_I = {obj['gains']['ki']:.6g} 1/s^2, "
+        f"K_II = {obj['gains']['kii']:.6g} 1/s^3. {obj['runs']} runs, {obj['wall_s']:.3g} s.",
+        "",
+        table(obj),
+        "## Conditions",
+        "",
+    ]
+    for i, (key, label, _) in enumerate(ds.ROWS, 1):
+        out.append(f"{i}. **{label}**")
+        for name, figs, _ in cols:
+            out.append(f"   - *{name}*: {figs[key]['conditions']}")
+    for m in obj.get("match", {}).values():
+        g = m["gains"]
+        out += [
+            "",
+            f"Matched column: {m['how']}: K_P = {g['kp']:.6g} 1/s, K_I = {g['ki']:.6g} 1/s^2.",
+        ]
+    out += ["", "Figures: " + ", ".join(f"[{f}]({f})" for f in FIGURES), ""]
+    return "\n".join(out)
+
+
+# --------------------------------------------------------------------------------------
+# Figures
+# --------------------------------------------------------------------------------------
+
+
+def write_figures(dest, obj, sheets):
+    from rdc.io.plots import new_figure
+
+    deg = 180.0 / math.pi
+
+    fig = new_figure(figsize=(8, 4), layout="tight")
+    ax = fig.subplots()
+    for name, sh in sheets.items():
+        th, e = sh.data["accuracy"][0]
+        ax.plot(np.degrees(th - th[0]), e, lw=0.7, label=name)
+    ax.set_xlabel("electrical angle over the turn [deg]")
+    ax.set_ylabel("P_RD - theta [arcmin]")
+    ax.set_title("static accuracy, one slow turn")
+    ax.legend(fontsize=8)
+    fig.savefig(os.path.join(dest, "accuracy.png"), dpi=110)
+
+    fig = new_figure(figsize=(8, 4), layout="tight")
+    ax = fig.subplots()
+    for name, sh in sheets.items():
+        curves, a_e = sh.data["ramp"]
+        t, lag = curves[0]
+        ax.plot(t * 1e3, lag * deg, lw=0.8, label=f"{name} ({a_e / (2 * math.pi):.4g} rps^2)")
+        if not sh.loop.type3:
+            ax.axhline(a_e / sh.loop.ki * deg, ls="--", lw=0.8, color="k")
+    ax.set_xlabel("time [ms]")
+    ax.set_ylabel("lag theta - P_RD [deg]")
+    ax.set_title("lag under a constant-acceleration ramp (dashed: a / K_I)")
+    ax.legend(fontsize=8)
+    fig.savefig(os.path.join(dest, "ramp.png"), dpi=110)
+
+    fig = new_figure(figsize=(8, 7), layout="tight")
+    ax = fig.subplots(2, 1)
+    band = ds.LSB16_RAD * deg
+    t_max = 0.0
+    for name, sh in sheets.items():
+        for key in ("settling_179_ms", "settling_1deg_ms"):
+            t_max = max(t_max, *(v or 0.0 for v in sh.figures[key]["value"].values()))
+        for a, step in zip(ax, (ds.LARGE_STEP_DEG, ds.SMALL_STEP_DEG), strict=True):
+            t, y, cf, y_f = sh.data["steps"][step]
+            t0 = ds.step_start_s(sh.loop)
+            m = t >= t0 - 1e-3
+            tm = (t[m] - t0) * 1e3
+            a.semilogy(tm, np.abs(y[m] - y_f) * deg + 1e-9, lw=0.9, label=f"{name}, measured")
+            a.semilogy(tm, np.abs(cf[m] - y_f) * deg + 1e-9, "--", lw=0.9, label="closed form")
+            a.set_xlim(-1.0, 1.5 * t_max + 1.0)
+    for a, step in zip(ax, (ds.LARGE_STEP_DEG, ds.SMALL_STEP_DEG), strict=True):
+        a.axhline(band, color="k", lw=0.6)
+        a.axhline(ds.BAND_DEG, color="k", lw=0.6, ls=":")
+        a.set_ylim(band / 30, step * 2)
+        a.set_ylabel("|P_RD - settled| [deg]")
+        a.set_title(f"{step:g} deg step (lines: 1 LSB of 16 bits, {ds.BAND_DEG:g} deg)")
+        a.legend(fontsize=7)
+    ax[1].set_xlabel("time after the step [ms]")
+    fig.savefig(os.path.join(dest, "steps.png"), dpi=110)
+
+    fig = new_figure(figsize=(8, 4.5), layout="tight")
+    ax = fig.subplots()
+    for name, sh in sheets.items():
+        f, h = sh.data["bode"]
+        ax.semilogx(f, fr.db(h), "o", ms=4, label=f"{name}, sine dwell")
+        fa = np.geomspace(f[0] / 3, f[-1] * 2, 400)
+        lp = sh.loop
+        ha = fr.discrete_tracking_response(fa, lp.kp, lp.ki, lp.kii, lp.isr_hz)
+        ax.semilogx(fa, fr.db(ha), "-", lw=0.8, label=f"{name}, implemented loop (analytic)")
+    for part, figs in obj.get("compare", {}).items():
+        bits = figs["resolution_bits"]["value"]
+        fa = np.geomspace(10.0, 2e4, 400)
+        ax.semilogx(fa, fr.db(ad2s1210.response(bits, fa)), "k--", lw=0.8,
+                    label=f"{part.upper()} {bits}-bit, Table 29 transfer function")  # fmt: skip
+    ax.axhline(-3.0, color="k", lw=0.5, ls=":")
+    ax.set_ylim(-20, 6)
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel("|P_RD / theta| [dB]")
+    ax.set_title("position response (-3 dB bandwidth, peaking)")
+    ax.legend(fontsize=7)
+    fig.savefig(os.path.join(dest, "bandwidth.png"), dpi=110)
+
+
+# --------------------------------------------------------------------------------------
+# The command
+# --------------------------------------------------------------------------------------
+
+
+def datasheet_command(
+    path,
+    out_dir,
+    overrides,
+    compare=None,
+    match=None,
+    force=False,
+    plan=ds.DEFAULT_PLAN,
+    processes=None,
+):
+    """``rdc-emu datasheet [SCENARIO] --out DIR [--compare PART] [--match PART]``;
+    ``plan``, ``processes``: as :func:`rdc.analysis.datasheet.measure` (shorter runs for tests)."""
+    sc = scn.load(path, overrides)
+    _part("--compare", compare)
+    _part("--match", match)
+    ds.converter_scenario(sc)  # refusals before anything is measured
+    check_out_dir(out_dir, force)
+    obj, sheets = build_datasheet(sc, compare, match, plan, processes)
+    with output_dir(out_dir, "datasheet", force) as tmp:
+        with open(os.path.join(tmp, "datasheet.md"), "w") as fh:
+            fh.write(markdown(obj))
+        write_json(os.path.join(tmp, "datasheet.json"), obj)
+        write_figures(tmp, obj, sheets)
+    print(f"rdc-emu datasheet ({obj['title']}) -> {out_dir}/  ({obj['runs']} runs, "
+          f"{obj['wall_s']:.3g} s)\n")  # fmt: skip
+    print(table(obj))
+    return 0

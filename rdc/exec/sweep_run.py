@@ -1,0 +1,127 @@
+"""Run scenarios for sweeps and batches: one scenario to one row of metrics.
+
+A row holds the scenario's metrics flattened to scalar columns: the step metrics,
+``err_rms``, ``v_ripple_rms``, the saturation counters as ``sat_adc`` ... ``sat_cur``
+and the fault flags as one string ``faults`` (names joined by ``;``, empty when none).
+These are exactly the figures of ``summary.json``'s ``metrics`` (``rdc-emu run``).
+"""
+
+import math
+import time
+
+import numpy as np
+
+from rdc.io.summary import summarize
+from rdc.sim.driver import build, simulate
+
+# The plant's trace columns: a row whose simulation left them non-finite diverged.
+PLANT_COLUMNS = ("t", "theta", "omega", "alpha", "td", "iq", "iq_cmd")
+SATURATION_COLUMNS = ("sat_adc", "sat_demod", "sat_vel", "sat_acc", "sat_cur")
+#: Every metric column of a row, in order.
+METRIC_COLUMNS = (
+    "rise_time_s",
+    "overshoot_pct",
+    "settling_time_s",
+    "oscillation_cycles",
+    "err_rms",
+    "v_ripple_rms",
+    *SATURATION_COLUMNS,
+    "faults",
+)
+#: Names a sweep file's ``metrics`` may list: every column, and ``saturation`` (all
+#: ``sat_*`` columns).
+METRIC_NAMES = (*METRIC_COLUMNS, "saturation")
+
+
+def csv_cell(v):
+    """A value as a CSV cell: empty for None, floats by ``repr`` (they read back exactly),
+    ``true``/``false`` for bools."""
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return repr(v) if isinstance(v, float) else str(v)
+
+
+def metric_columns(metrics):
+    """``summary.json``'s ``metrics`` dict flattened to the row columns."""
+    row = {}
+    for k in METRIC_COLUMNS:
+        if k in SATURATION_COLUMNS:
+            sat = metrics.get("saturation")  # absent for C firmware (rdc.sil)
+            row[k] = None if sat is None else int(sat[k])
+        elif k == "faults":
+            row[k] = ";".join(metrics["faults"]) if "faults" in metrics else None
+        else:
+            row[k] = metrics.get(k)
+    return row
+
+
+def selected_columns(names):
+    """The metric columns a sweep's ``metrics`` list selects (None = all), in row order."""
+    if names is None:
+        return METRIC_COLUMNS
+    want = set(names)
+    if "saturation" in want:
+        want |= set(SATURATION_COLUMNS)
+    return tuple(c for c in METRIC_COLUMNS if c in want)
+
+
+def run_scenario(sc, firmware=None):
+    """Simulate a resolved scenario (registers not recorded); its summary dict.
+    ``firmware``: a C ISR (``rdc.sil.build.FirmwareC``) in place of the model."""
+    model = build(sc)
+    result = simulate(model, record_regs=False, firmware=firmware)
+    if firmware is not None:
+        from rdc.io.report_c import summarize_c
+
+        summary = summarize_c(result)
+    else:
+        summary = summarize(result)
+    # the kept rows of the plant's columns (all, or a bounded subsample): did the run stay
+    # finite?  (A C firmware without estimates leaves p_est/v_est NaN by design.)
+    summary["finite"] = bool(
+        all(np.all(np.isfinite(result.trace[c])) for c in PLANT_COLUMNS if c in result.trace)
+    )
+    return summary
+
+
+NON_FINITE = "non_finite"  # the fault string of a row whose simulation diverged
+
+
+def finite_metrics(row, summary):
+    """The metric columns with every non-finite figure as None and ``non_finite`` added to
+    the faults when the simulation diverged (a trace column or a figure not finite): a
+    sweep over extreme settings keeps the row (``rdc-emu run`` refuses such a scenario)."""
+    bad = not summary.get("finite", True)
+    for k, v in row.items():
+        if isinstance(v, float) and not math.isfinite(v):
+            row[k] = None
+            bad = True
+    if bad:
+        row["faults"] = ";".join(f for f in (row.get("faults") or "", NON_FINITE) if f)
+    return row
+
+
+def sweep_rows(sweep, indices):
+    """The result rows of the sweep's scenarios ``indices`` (runs in a worker process).
+
+    Each row: ``index``, every axis value by its key, ``run.seed``, the selected metric
+    columns, ``wall_s`` (this scenario's build + simulation + summary time).
+    """
+    cols = selected_columns(sweep.metrics)
+    rows = []
+    for i in indices:
+        t0 = time.perf_counter()
+        sc = sweep.scenario(i)
+        summary = run_scenario(sc, sweep.firmware)
+        m = finite_metrics(metric_columns(summary["metrics"]), summary)
+        row = {"index": int(i)}
+        for a in sweep.axes:
+            section, key = a.key.split(".", 1)
+            row[a.key] = sc[section][key]
+        row["run.seed"] = sc["run"]["seed"]
+        row.update((c, m[c]) for c in cols)
+        row["wall_s"] = time.perf_counter() - t0
+        rows.append(row)
+    return rows

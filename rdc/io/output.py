@@ -1,0 +1,335 @@
+"""Output directories, one rule for every command (``run``, ``bode``, ``tune``, ``paper``,
+``vectors``): **the whole output set is replaced atomically**.
+
+After a successful command, ``DIR`` (``--out``) holds exactly the files of this run and
+nothing of an earlier one.  Only output sets nested in ``DIR`` (another command's, such as
+the default ``out/bode`` inside ``out``) are kept: they are not part of ``DIR``'s set.
+
+The command writes everything into a temporary directory beside
+``DIR`` (same filesystem), then swaps it in: the old ``DIR`` is renamed aside, the new one
+renamed to ``DIR``, the old one deleted; on any failure the old ``DIR`` is put back.  A crash
+therefore never leaves a half-written or mixed set.
+
+Every output directory carries a marker file ``.rdc-emu`` (the command's name).  So that a
+user's own directory is never deleted, an existing non-empty ``DIR`` without the marker (and
+not an earlier rdc-emu set, recognised by holding only names rdc-emu writes) is refused with
+exit 2 unless ``--force`` is given.  Refused as well, whatever ``--force``: an empty ``--out``
+(it would mean the current directory), the current directory, ``/``, the home directory or
+any directory containing one of them, and an existing path that is not a directory.
+
+Temporaries are named ``.rdc-tmp-<pid>-*`` (new set) and ``.rdc-old-<pid>-*`` (old set during
+the swap).  SIGINT and SIGTERM raise :class:`Interrupted` (``signals_raise``), so the same
+cleanup runs as for any error; a process killed outright (SIGKILL) leaves its temporary behind,
+and the next command writing beside it removes it (``remove_stale``: our prefixes, and the
+process named in it no longer exists or the directory is older than ``STALE_AGE_S``).
+"""
+
+import json
+import os
+import re
+import shutil
+import signal
+import tempfile
+import threading
+import time
+from contextlib import contextmanager
+
+from rdc.errors import Interrupted
+
+MARKER = ".rdc-emu"
+TMP_PREFIX = ".rdc-tmp-"
+OLD_PREFIX = ".rdc-old-"
+# Temporaries of older versions (no pid in the name): removed once older than STALE_AGE_S.
+LEGACY_PREFIXES = (".vectors-tmp-", ".vectors-old-")
+STALE_AGE_S = 24 * 3600
+# Every name an rdc-emu command writes into its output directory: a directory holding only
+# these (and no marker) is an output set of an earlier version, replaced without --force.
+KNOWN_NAMES = frozenset(
+    {
+        MARKER,
+        "trace.npz",
+        "summary.json",
+        "plot.png",
+        "bode.csv",
+        "bode.json",
+        "bode.png",
+        "tune.json",
+        "tune.png",
+        "paper.json",
+        "report.md",
+        "meta.json",
+        "params.csv",
+        "rdc_sil.h",
+        "example_isr.c",
+        "tables.csv",
+        "state0.csv",
+        "inputs.csv",
+        "trace.csv",
+        "vectors.npz",
+    }
+)
+_STALE_RE = re.compile(r"^\.rdc-(?:tmp|old)-(\d+)-")
+
+
+@contextmanager
+def signals_raise():
+    """Turn SIGINT and SIGTERM into :class:`Interrupted` for the duration.
+
+    Only the first signal raises; later ones are ignored, so the cleanup that the exception
+    triggers (removing a temporary output directory) is not itself interrupted.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    fired = []
+
+    def handler(signum, frame):
+        if fired:
+            return
+        fired.append(signum)
+        raise Interrupted(signum)
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def _refuse(out_dir, allowed):
+    from rdc.scenario import ScenarioError
+
+    raise ScenarioError("--out", out_dir, allowed)
+
+
+def _contains(outer, inner):
+    """True if path ``inner`` is ``outer`` or inside it (both real paths)."""
+    return inner == outer or inner.startswith(outer.rstrip(os.sep) + os.sep)
+
+
+# One of these marks a set of an earlier version (with only KNOWN_NAMES beside it).
+_PRIMARY = frozenset({"summary.json", "bode.json", "tune.json", "paper.json", "meta.json"})
+
+
+def _is_set(names):
+    return MARKER in names or (names <= KNOWN_NAMES and bool(names & _PRIMARY))
+
+
+def nested_sets(path):
+    """Subdirectories of ``path`` that are output sets of their own (``out/bode`` inside
+    ``out``, the default places): kept when ``path`` is replaced."""
+    found = []
+    for name in sorted(os.listdir(path)):
+        sub = os.path.join(path, name)
+        if name in KNOWN_NAMES or os.path.islink(sub) or not os.path.isdir(sub):
+            continue
+        try:
+            if _is_set(set(os.listdir(sub))):
+                found.append(name)
+        except OSError:
+            continue
+    return found
+
+
+def is_ours(path):
+    """True if directory ``path`` is empty or an rdc-emu output set (module docstring),
+    apart from the output sets nested in it."""
+    names = set(os.listdir(path)) - set(nested_sets(path))
+    return not names or _is_set(names)
+
+
+def check_out_dir(out_dir, force=False):
+    """Raise ScenarioError (exit 2) before any work if ``out_dir`` may not be replaced by an
+    output set (module docstring: the rule)."""
+    if not isinstance(out_dir, str | os.PathLike) or not os.fspath(out_dir).strip():
+        _refuse(out_dir, "a directory path (an empty --out would mean the current directory)")
+    if os.path.islink(os.fspath(out_dir).rstrip(os.sep) or os.fspath(out_dir)):
+        # the swap renames the path itself: a link would be replaced, its target kept stale
+        _refuse(out_dir, "a directory, not a symbolic link (give the directory it points to)")
+    p = os.path.realpath(out_dir)
+    protected = {os.path.realpath(os.getcwd()): "the current directory"}
+    protected[os.path.realpath(os.path.expanduser("~"))] = "the home directory"
+    for q, what in protected.items():
+        if _contains(p, q):
+            _refuse(out_dir, f"a directory that is not {what} and does not contain it")
+    if os.path.dirname(p) == p:
+        _refuse(out_dir, "a directory other than the filesystem root")
+    if os.path.lexists(p) and not os.path.isdir(p):
+        _refuse(out_dir, "a directory (this path exists and is not one)")
+    parent = os.path.dirname(p)
+    while parent and not os.path.exists(parent):
+        parent = os.path.dirname(parent)
+    if parent and not os.path.isdir(parent):
+        _refuse(out_dir, f"a path whose parent {parent} is a directory")
+    if parent and not os.access(parent, os.W_OK):
+        _refuse(out_dir, f"a writable location ({parent} is not)")
+    if os.path.isdir(p) and not force and not is_ours(p):
+        _refuse(
+            out_dir,
+            f"an empty or new directory, or one written by rdc-emu (marker file {MARKER}); "
+            "this one holds other files, which would be deleted: pass --force to replace it",
+        )
+
+
+def _pid_alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def remove_stale(parent):
+    """Remove temporaries of killed rdc-emu processes in ``parent`` (module docstring)."""
+    try:
+        names = os.listdir(parent)
+    except OSError:
+        return
+    now = time.time()
+    for name in names:
+        m = _STALE_RE.match(name)
+        if not m and not name.startswith(LEGACY_PREFIXES):
+            continue
+        path = os.path.join(parent, name)
+        try:
+            if not os.path.isdir(path) or os.path.islink(path):
+                continue
+            old = now - os.lstat(path).st_mtime > STALE_AGE_S
+        except OSError:
+            continue
+        dead = m is not None and int(m.group(1)) != os.getpid() and not _pid_alive(int(m.group(1)))
+        if dead or old:
+            shutil.rmtree(path, ignore_errors=True)
+
+
+@contextmanager
+def output_dir(out_dir, command, force=False, keep_nested=True):
+    """Yield a temporary directory beside ``out_dir`` to write the output set into; on
+    success it replaces ``out_dir`` as a whole (module docstring), else it is removed and
+    ``out_dir`` is left as it was.  ``keep_nested=False``: the output sets nested in the old
+    ``out_dir`` go with it (a batch of runs, whose subdirectories are its own)."""
+    check_out_dir(out_dir, force)
+    dest = os.path.abspath(os.fspath(out_dir))
+    parent = os.path.dirname(dest)
+    os.makedirs(parent, exist_ok=True)
+    remove_stale(parent)
+    tmp = tempfile.mkdtemp(prefix=f"{TMP_PREFIX}{os.getpid()}-", dir=parent)
+    try:
+        yield tmp
+        with open(os.path.join(tmp, MARKER), "w") as f:
+            f.write(f"{command}\n")
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it 0700; a normal directory's mode
+        _swap_in(tmp, dest, parent, keep_nested)
+    finally:
+        if os.path.lexists(tmp):
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+# The marker text of a batch of runs (rdc.exec.batch): its subdirectories are its own runs, so a
+# later set in its place keeps none of them.
+BATCH_MARKER = "run-batch"
+
+
+def _marker(path):
+    try:
+        with open(os.path.join(path, MARKER)) as f:
+            return f.read().strip()
+    except OSError:
+        return None
+
+
+def refuse_inputs_inside(out_dir, paths):
+    """Exit 2 if an input file (scenario, overlay, capture) lies inside ``out_dir``: the
+    output set replaces ``out_dir`` whole and would delete it."""
+    d = os.path.realpath(os.fspath(out_dir)).rstrip(os.sep) + os.sep
+    for p in paths:
+        if p and os.path.realpath(os.fspath(p)).startswith(d):
+            _refuse(
+                out_dir,
+                f"a directory that does not hold the input {p} (the output replaces the "
+                "directory whole and would delete it)",
+            )
+
+
+def _swap_in(tmp, dest, parent, keep_nested=True):
+    """Rename ``tmp`` to ``dest``, replacing an existing ``dest`` whole (but for the output
+    sets nested in it, moved across); SIGINT/SIGTERM are held back for the renames so the
+    old set is never left aside."""
+    sigs = {signal.SIGINT, signal.SIGTERM}
+    masked = threading.current_thread() is threading.main_thread()
+    if masked:
+        signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
+    old_root = None
+    moved = []
+    try:
+        if os.path.lexists(dest):
+            try:
+                keep = keep_nested and _marker(dest) != BATCH_MARKER
+                for name in nested_sets(dest) if keep else ():
+                    if not os.path.lexists(os.path.join(tmp, name)):
+                        os.rename(os.path.join(dest, name), os.path.join(tmp, name))
+                        moved.append(name)
+                old_root = tempfile.mkdtemp(prefix=f"{OLD_PREFIX}{os.getpid()}-", dir=parent)
+                aside = os.path.join(old_root, "old")
+                os.rename(dest, aside)
+            except BaseException:
+                for name in moved:
+                    os.rename(os.path.join(tmp, name), os.path.join(dest, name))
+                raise
+            try:
+                os.rename(tmp, dest)
+            except BaseException:
+                os.rename(aside, dest)
+                for name in moved:
+                    os.rename(os.path.join(tmp, name), os.path.join(dest, name))
+                raise
+        else:
+            os.rename(tmp, dest)
+    finally:
+        if masked:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, sigs)
+        if old_root is not None:
+            shutil.rmtree(old_root, ignore_errors=True)
+
+
+def _default(o):
+    import numpy as np
+
+    if isinstance(o, np.integer):
+        return int(o)
+    if isinstance(o, np.floating):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def write_json(path, obj):
+    with open(path, "w") as f:
+        json.dump(obj, f, indent=2, default=_default, allow_nan=False)
+        f.write("\n")
+
+
+def refuse_ignored(sc, names, command, why):
+    """Raise ScenarioError (exit 2) if the resolved scenario ``sc`` sets any of ``names``
+    (``"section.key"``) to other than its default: ``command`` would ignore it, ``why``."""
+    from rdc.scenario import SCHEMA, ScenarioError
+
+    defaults = {f.name: f.default for f in SCHEMA}
+    for name in names:
+        section, key = name.split(".", 1)
+        if section not in sc:
+            continue
+        value = sc[section][key]
+        if value != defaults[name]:
+            raise ScenarioError(
+                name,
+                value,
+                f"the default {defaults[name]!r}",
+                reason=f"does not apply to {command} ({why}); remove it",
+            )

@@ -1,0 +1,316 @@
+"""Golden vectors: the firmware's parameters, tables, inputs and every register after every
+ISR, written so that a C build of the firmware (``build/replay``) or a target test harness can
+replay them and must reproduce every register bit for bit.
+
+A vector set is a directory:
+
+=================  ============================================================================
+``meta.json``      format name and version, counts, config, SHA-256 of every other file
+``params.csv``     ``name,value``: every parameter register (``PARAM_DTYPE`` order)
+``tables.csv``     ``table,index,value``: ``demod_ref`` (index ``m * n_samples + j``),
+                   ``atan_table``, ``sin_table``, ``atan2_coefs_q31``, ``atan2_coefs_q15``
+``state0.csv``     ``name,value``: the state before the first ISR (reset state unless given)
+``inputs.csv``     ``isr,i_fb,v_cmd,adc_sin_0..adc_sin_{N-1},adc_cos_0..adc_cos_{N-1}``: one row
+                   per ISR, the values exactly as the ISR receives them (int32 codes and current,
+                   int64 velocity command)
+``trace.csv``      ``isr,<every STATE_DTYPE register>``: the state after each ISR
+``vectors.npz``    the same arrays for Python (``read_vectors``)
+=================  ============================================================================
+
+All values are decimal integers.  The set is written as every rdc-emu output set is
+(``rdc.io.output``): into a temporary directory beside ``out_dir``, then swapped in whole, so a
+reader never sees a half-written or mixed set.  The CSV files are written in blocks of
+``BLOCK_ROWS`` rows, so writing needs memory for one block, not for a copy of the whole run.
+"""
+
+import hashlib
+import json
+import os
+from dataclasses import asdict, is_dataclass
+
+import numpy as np
+
+from firmware_model.registers import PARAM_DTYPE, STATE_DTYPE, new_state
+from firmware_model.runner import firmware_inputs
+from rdc.io.output import is_ours, output_dir
+
+FORMAT = "rdc-fw-vectors"
+VERSION = 1
+TABLE_NAMES = ("demod_ref", "atan_table", "sin_table", "atan2_coefs_q31", "atan2_coefs_q15")
+CSV_FILES = ("params.csv", "tables.csv", "state0.csv", "inputs.csv", "trace.csv")
+BLOCK_ROWS = 1 << 15  # rows formatted at a time: 32768 x 39 int64 = 10 MB of trace block
+
+
+def _inputs(compiled, adc_sin, adc_cos, i_fb, v_cmd):
+    """The inputs converted exactly as ``runner.run_firmware`` converts them."""
+    return firmware_inputs(compiled, adc_sin, adc_cos, i_fb, v_cmd, "write_vectors")
+
+
+def _write_csv(path, header, n, columns):
+    """Write ``n`` rows: ``isr`` and then ``columns(k0, k1)``'s 1-d or 2-d integer arrays
+    side by side, one block of rows at a time."""
+    with open(path, "w", newline="\n") as f:
+        f.write(",".join(header) + "\n")
+        for k0 in range(0, n, BLOCK_ROWS):
+            k1 = min(n, k0 + BLOCK_ROWS)
+            block = np.column_stack([np.arange(k0, k1), *columns(k0, k1)])
+            block = block.astype(np.int64, copy=False)
+            np.savetxt(f, block, fmt="%d", delimiter=",")
+
+
+def write_peak_bytes(n_isr, n_samples):
+    """Memory [bytes] ``write_vectors`` allocates beyond its arguments at most: the inputs
+    converted to contiguous arrays (when they are not already), one CSV block (its columns
+    stacked) and numpy's write buffer of at most 16 MiB per ``vectors.npz`` member with its
+    deflated copy, plus 1 MiB for the small files, the zip index and the row text."""
+    inputs = n_isr * (2 * n_samples * 4 + 4 + 8)
+    n_cols = 1 + max(len(STATE_DTYPE.names), 2 + 2 * n_samples)
+    block = min(n_isr, BLOCK_ROWS) * (n_cols + 1) * 8
+    npz = 2 * min(16 * 2**20, n_isr * STATE_DTYPE.itemsize)
+    return inputs + block + npz + 2**20
+
+
+def _write_record(path, rec, dtype):
+    with open(path, "w", newline="\n") as f:
+        f.write("name,value\n")
+        for name in dtype.names:
+            f.write(f"{name},{int(rec[name])}\n")
+
+
+def _sha256(path):
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def write_vectors(
+    out_dir, compiled, adc_sin, adc_cos, i_fb, v_cmd, trace, initial_state=None, force=False
+):
+    """Write a golden-vector set (module docstring) to ``out_dir``, atomically.
+
+    Parameters
+    ----------
+    out_dir : str or path
+        Directory to create.  An existing rdc-emu output set (or empty directory) there is
+        replaced whole; anything else raises FileExistsError unless ``force``, so user files
+        are never deleted by accident.
+    compiled : firmware_model.params.Compiled
+        The parameters and tables the trace was produced with.
+    adc_sin, adc_cos : array of int, shape (n_isr, N)
+        Unsigned ADC codes per ISR, as passed to ``run_firmware``.
+    i_fb : array of int, shape (n_isr,)
+        Current feedback (Q15).
+    v_cmd : array of int, shape (n_isr,)
+        Velocity command (vel Q16).
+    trace : structured array of STATE_DTYPE, shape (n_isr,)
+        Every register after every ISR (``run_firmware(...)[0]``).
+    initial_state : STATE_DTYPE record, optional
+        The state before the first ISR; the reset state (all zeros) if omitted.
+    force : bool
+        Replace ``out_dir`` even if it holds files rdc-emu did not write.
+
+    Returns
+    -------
+    str
+        The absolute path of the vector set.
+
+    Raises
+    ------
+    ValueError
+        Shapes or dtypes that do not fit together (the message names the argument).
+    FileExistsError
+        ``out_dir`` exists and is not an rdc-emu output set nor an empty directory (and not
+        ``force``), or it is not a directory.
+    """
+    if compiled.params.dtype != PARAM_DTYPE:
+        raise ValueError("write_vectors: compiled.params is not a PARAM_DTYPE record")
+    adc_sin, adc_cos, i_fb, v_cmd = _inputs(compiled, adc_sin, adc_cos, i_fb, v_cmd)
+    n, n_s = adc_sin.shape
+    trace = np.asarray(trace)
+    if trace.dtype != STATE_DTYPE or trace.shape != (n,):
+        raise ValueError(
+            f"write_vectors: trace must be a STATE_DTYPE array of shape ({n},) (one record per "
+            f"ISR), got dtype {trace.dtype} shape {trace.shape}"
+        )
+    state0 = new_state() if initial_state is None else initial_state
+    if getattr(state0, "dtype", None) != STATE_DTYPE:
+        raise ValueError("write_vectors: initial_state must be a STATE_DTYPE record")
+    tables = [np.asarray(t).astype(np.int64).reshape(-1) for t in compiled.tables]
+    if len(tables) != len(TABLE_NAMES):
+        raise ValueError(
+            f"write_vectors: compiled.tables has {len(tables)} tables, expected "
+            f"{len(TABLE_NAMES)} ({', '.join(TABLE_NAMES)})"
+        )
+
+    out_dir = os.path.abspath(os.fspath(out_dir))
+    if os.path.lexists(out_dir) and not (os.path.isdir(out_dir) and (force or is_ours(out_dir))):
+        raise FileExistsError(
+            f"write_vectors: {out_dir} exists and is not a vector set, an rdc-emu output set "
+            "or an empty directory; refusing to replace it (force=True / --force would)"
+        )
+    with output_dir(out_dir, "vectors", force=True) as tmp:
+        p = compiled.params
+        _write_record(os.path.join(tmp, "params.csv"), p, PARAM_DTYPE)
+        _write_record(os.path.join(tmp, "state0.csv"), state0, STATE_DTYPE)
+        with open(os.path.join(tmp, "tables.csv"), "w", newline="\n") as f:
+            f.write("table,index,value\n")
+            for name, t in zip(TABLE_NAMES, tables, strict=True):
+                rows = np.column_stack([np.arange(t.size), t])
+                f.writelines(f"{name},{i},{v}\n" for i, v in rows.tolist())
+        header = ["isr", "i_fb", "v_cmd"]
+        header += [f"adc_sin_{j}" for j in range(n_s)] + [f"adc_cos_{j}" for j in range(n_s)]
+        _write_csv(
+            os.path.join(tmp, "inputs.csv"),
+            header,
+            n,
+            lambda k0, k1: (i_fb[k0:k1], v_cmd[k0:k1], adc_sin[k0:k1], adc_cos[k0:k1]),
+        )
+        _write_csv(
+            os.path.join(tmp, "trace.csv"),
+            ["isr", *trace.dtype.names],
+            n,
+            lambda k0, k1: [trace[f][k0:k1] for f in trace.dtype.names],
+        )
+        state0_arr = np.zeros(1, STATE_DTYPE)
+        state0_arr[0] = state0
+        params_arr = np.zeros(1, PARAM_DTYPE)
+        params_arr[0] = p
+        arrays = dict(zip(TABLE_NAMES, (np.asarray(t) for t in compiled.tables), strict=True))
+        np.savez_compressed(
+            os.path.join(tmp, "vectors.npz"),
+            params=params_arr,
+            state0=state0_arr,
+            adc_sin=adc_sin,
+            adc_cos=adc_cos,
+            i_fb=i_fb,
+            v_cmd=v_cmd,
+            trace=trace,
+            **arrays,
+        )
+        cfg = getattr(compiled, "config", None)
+        meta = {
+            "format": FORMAT,
+            "version": VERSION,
+            "n_isr": int(n),
+            "n_samples": int(n_s),
+            "registers": list(STATE_DTYPE.names),
+            "config": asdict(cfg) if is_dataclass(cfg) else None,
+            "replay": "build/replay DIR (make replay)",
+            "sha256": {
+                name: _sha256(os.path.join(tmp, name)) for name in (*CSV_FILES, "vectors.npz")
+            },
+        }
+        with open(os.path.join(tmp, "meta.json"), "w") as f:
+            json.dump(meta, f, indent=2)
+            f.write("\n")
+    return out_dir
+
+
+def read_vectors(out_dir):
+    """Load a vector set's ``vectors.npz``.
+
+    Returns
+    -------
+    dict
+        ``params`` (PARAM_DTYPE record), ``state0`` (STATE_DTYPE record), ``tables`` (tuple in
+        ``Compiled.tables`` order), ``adc_sin``, ``adc_cos`` (n_isr, N), ``i_fb``, ``v_cmd``
+        (n_isr,), ``trace`` (STATE_DTYPE, n_isr) and ``meta`` (the parsed meta.json).
+
+    Raises
+    ------
+    ValueError
+        If ``out_dir`` is not a vector set of this format and version.
+    """
+    out_dir = os.fspath(out_dir)
+    try:
+        with open(os.path.join(out_dir, "meta.json")) as f:
+            meta = json.load(f)
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"read_vectors: {out_dir} is not a vector set: {exc}") from None
+    if meta.get("format") != FORMAT or meta.get("version") != VERSION:
+        raise ValueError(
+            f"read_vectors: {out_dir}: format {meta.get('format')!r} version "
+            f"{meta.get('version')!r}, expected {FORMAT!r} version {VERSION}"
+        )
+    with np.load(os.path.join(out_dir, "vectors.npz")) as z:
+        d = {k: z[k] for k in z.files}
+    return {
+        "params": d["params"][0],
+        "state0": d["state0"][0],
+        "tables": tuple(d[name] for name in TABLE_NAMES),
+        "adc_sin": d["adc_sin"],
+        "adc_cos": d["adc_cos"],
+        "i_fb": d["i_fb"],
+        "v_cmd": d["v_cmd"],
+        "trace": d["trace"],
+        "meta": meta,
+    }
+
+
+def peak_bytes(model):
+    """Memory [bytes] ``vectors_command`` needs at its peak for ``model``: the larger of
+    simulating (the SI trace, stored once: its columns are views; every register, the
+    inputs, a chunk of noise) and writing (registers and inputs, then
+    ``write_peak_bytes``; the SI trace is freed before).  It must stay >= the real peak:
+    ``tests/test_vectors_cli.py`` measures it with tracemalloc."""
+    from rdc.sim import timeline as tl
+    from rdc.sim.driver import CHUNK
+
+    n = model.n_isr
+    n_s = int(model.compiled.params["n_samples"])
+    kept = n * (STATE_DTYPE.itemsize + 16 + 2 * n_s * 4)  # registers and inputs
+    trace = n * len(tl.TRACE_COLUMNS) * 8
+    noise = 2 * min(n, CHUNK) * n_s * 2 * 8  # a chunk of noise and its scaled copy
+    return kept + max(trace + noise, write_peak_bytes(n, n_s))
+
+
+# Keys vectors sets itself: every ISR is a vector, and every register is recorded.
+_IGNORED = ("run.decimate", "run.record")
+
+
+def vectors_command(path, out_dir, overrides, force=False):
+    """``rdc-emu vectors``: run the scenario closed loop (fixed point), record the firmware's
+    inputs and registers of every ISR, and write the vector set to ``out_dir``.
+
+    Checked before simulating: ``--out`` (the output rule of ``rdc.io.output``), keys vectors
+    would ignore (``run.decimate``, ``run.record``: refused unless default) and the memory
+    the run needs (``peak_bytes`` against ``simulate.MEMORY_LIMIT_BYTES``)."""
+    from rdc import scenario as scn
+    from rdc.io.output import check_out_dir, refuse_ignored
+    from rdc.sim.driver import MEMORY_LIMIT_BYTES, build, progress_stream, simulate
+
+    sc = scn.load(path, overrides)
+    refuse_ignored(sc, _IGNORED, "vectors", "it records every register of every ISR")
+    check_out_dir(out_dir, force)
+    model = build(sc)
+    need = peak_bytes(model)
+    if need > MEMORY_LIMIT_BYTES:
+        raise scn.ScenarioError(
+            "run.duration_s",
+            sc["run"]["duration_s"],
+            f"a vector set that fits in {MEMORY_LIMIT_BYTES / 2**30:g} GiB while written "
+            f"(this one needs {need / 2**30:.3g} GiB for {model.n_isr} ISRs): shorten the run",
+        )
+    res = simulate(
+        model, record_regs=True, progress=progress_stream(model.n_isr), record_inputs=True
+    )
+    ins = res.extra["inputs"]
+    res.trace.clear()  # the SI trace is not part of a vector set: free it before writing
+    write_vectors(
+        out_dir,
+        model.compiled,
+        ins["adc_sin"],
+        ins["adc_cos"],
+        ins["i_fb"],
+        ins["v_cmd"],
+        res.regs,
+        force=force,
+    )
+    print(
+        f"rdc-emu vectors -> {out_dir}/  ({model.n_isr} ISRs, "
+        f"{len(STATE_DTYPE.names)} registers each)"
+    )
+    print(f"  replay against the C twin:  make replay && build/replay {out_dir}")
+    return 0
