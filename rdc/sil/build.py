@@ -8,8 +8,11 @@ prebuilt ``.so`` and returns a ``FirmwareC``.  The compile command is::
 (``-Wl,-z,defs`` on Linux, so an undefined function is a link error here rather than a
 crash later).  ``-I<rdc/sil>`` comes last, so ``#include "rdc_sil.h"`` finds the header
 of this rdc-emu unless the firmware brings its own.  The cache key is the SHA-256 of the
-compiler's identity, the command's flags and each source as preprocessed (``-E``: its
-headers included), so editing a header recompiles and nothing else does.  The cache is
+compiler's identity, the command's flags, each source's bytes and each source as
+preprocessed (``-E``: its headers included), so editing a header recompiles and nothing
+else does.  Flags that change what the compiler writes or where (``-o``, ``-M*``, ``-E``,
+``-S``, ``-c``, ``-save-temps``, ``--output``) are refused: they would leave the library
+unbuilt or the preprocessed key empty.  The cache is
 ``$RDC_SIL_CACHE``, else ``$XDG_CACHE_HOME/rdc-emu/sil`` (``~/.cache/rdc-emu/sil``).
 
 Bad firmware is a ``ScenarioError`` on the key ``--firmware-c`` (the CLI exits 2, nothing
@@ -38,6 +41,14 @@ SYMBOLS = ("rdc_sil_state_size", "rdc_sil_reset", "rdc_sil_isr", "rdc_sil_abi_ve
 OPT = "-O2"
 ISR_TIMEOUT_S = 10.0  # default: an ISR (or the reset) that does not return within this is killed
 KEY = "--firmware-c"
+# Flags that redirect or stop the compiler's output: the build and its cache key need both.
+OUTPUT_FLAGS = ("-o", "-E", "-S", "-c", "--output", "-save-temps", "-M")
+_EXACT = ("-E", "-S", "-c")
+
+
+def _changes_output(flag):
+    """True for a flag that redirects or stops the compiler's output (``-oFILE`` too)."""
+    return flag in _EXACT or flag.startswith(tuple(f for f in OUTPUT_FLAGS if f not in _EXACT))
 
 
 @dataclass(frozen=True)
@@ -127,11 +138,22 @@ def prepare(paths, cflags="", timeout_s=ISR_TIMEOUT_S):
         flags = shlex.split(cflags or "")
     except ValueError as e:
         raise ScenarioError("--cflags", cflags, "compiler flags as shell words", str(e)) from None
+    for f in flags:
+        if _changes_output(f):
+            raise ScenarioError(
+                "--cflags",
+                cflags,
+                "compiler flags that keep the output a shared library",
+                f"{f} changes what the compiler writes; flags starting with "
+                + ", ".join(OUTPUT_FLAGS)
+                + " are not allowed",
+            )
     pre = [OPT, "-fPIC", *flags, f"-I{INCLUDE_DIR}"]
     key = hashlib.sha256()
     key.update(_run([*cc, "--version"], paths, "asking the compiler its version").encode())
     key.update(repr((cc, pre, _link_flags())).encode())
     for p in paths:
+        key.update(p.read_bytes())
         # preprocessed: the key changes with any header the source includes
         key.update(_run([*cc, *pre, "-E", "-P", str(p)], paths, "preprocessing").encode())
     digest = key.hexdigest()[:32]

@@ -65,6 +65,7 @@ def _die_with_parent():
 
 def _child(work, counter, w, parent):
     try:
+        os.setpgid(0, 0)  # its own process group: whatever the firmware forks dies with it
         _die_with_parent()
         if os.getppid() != parent:  # the parent died before prctl took effect
             os._exit(1)
@@ -85,12 +86,35 @@ def _child(work, counter, w, parent):
         os._exit(0)
 
 
+def _kill_group(pid):
+    """SIGKILL to the child's process group (the child and anything its firmware forked)."""
+    try:
+        os.killpg(pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
 def _kill(pid):
+    _kill_group(pid)
     try:
         os.kill(pid, signal.SIGKILL)
     except ProcessLookupError:
         pass
     os.waitpid(pid, 0)
+
+
+def _drain(r, data):
+    """Read what is left in the pipe without blocking (a process the firmware forked may
+    hold its write end open, so end of file may never come)."""
+    os.set_blocking(r, False)
+    while True:
+        try:
+            chunk = os.read(r, 1 << 16)
+        except BlockingIOError:
+            return
+        if not chunk:
+            return
+        data += chunk
 
 
 def run_isolated(work, timeout_s, where):
@@ -105,6 +129,10 @@ def run_isolated(work, timeout_s, where):
     if pid == 0:  # pragma: no cover - runs in the child, which ends with os._exit
         os.close(r)
         _child(work, counter, w, parent)
+    try:
+        os.setpgid(pid, pid)  # also here: no race with the child's own call
+    except OSError:
+        pass
     os.close(w)
     data = bytearray()
     status = None
@@ -119,6 +147,13 @@ def run_isolated(work, timeout_s, where):
                     data += chunk
                     continue
                 _, status = os.waitpid(pid, 0)  # end of file: the child has exited
+                _kill_group(pid)
+                break
+            done, st = os.waitpid(pid, os.WNOHANG)
+            if done == pid:  # exited, but something it forked keeps the pipe open
+                status = st
+                _drain(r, data)
+                _kill_group(pid)
                 break
             now = (int(counter[INDEX]), int(counter[PHASE]))
             if now != seen:
