@@ -5,7 +5,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint format bench clean cfw replay
+.PHONY: run test lint format bench bench-record clean cfw replay
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -30,6 +30,11 @@ format: $(STAMP)
 bench: $(STAMP) cfw
 	$(BIN)/python -m pip install --quiet -e '.[test,bench]'
 	$(BIN)/python -m pytest benches -p no:cacheprovider --benchmark-only -o python_files="bench_*.py"
+
+# The figures of the last `make bench` (build/bench/results.json, untracked) become the
+# reference that benches/README.md quotes.
+bench-record:
+	cp build/bench/results.json benches/reference.json
 
 # C twin of the firmware (firmware_model/c, loaded by firmware_model/ctwin.py):
 # shared libraries at -O0 and -O2, and the golden-vector replay program built

@@ -1,6 +1,6 @@
 """Throughput of the closed loop (plant + resolver + ADC + firmware ISR), end to end.
 
-Run with ``make bench``; rows go to ``benches/results.json`` and the table
+Run with ``make bench``; rows go to ``build/bench/results.json`` and the table
 (``benches/report.py``), with the ratio to the C twin's firmware-only ns/ISR of the same
 run (the firmware alone is the floor the plant around it is measured against).  No
 assertions on speed.

@@ -1,4 +1,4 @@
-"""Writes ``benches/results.json`` and prints the table of ``benches/report.py``."""
+"""Writes ``build/bench/results.json`` and prints the table of ``benches/report.py``."""
 
 import sys
 from pathlib import Path

@@ -1,4 +1,9 @@
-"""Collects benchmark figures into ``benches/results.json`` and one table (``make bench``).
+"""Collects benchmark figures into ``build/bench/results.json`` and one table (``make bench``).
+
+The results of a run go to an untracked file (``$RDC_BENCH_RESULTS``, default
+``build/bench/results.json``), so ``make bench`` changes no tracked file; ``make
+bench-record`` copies them to ``benches/reference.json``, the figures benches/README.md
+quotes.
 
 A benchmark calls ``record(benchmark, name, n_isr, ...)`` after ``benchmark(...)`` ran;
 ``benches/conftest.py`` writes the results and prints the table at the end of the session.
@@ -15,7 +20,10 @@ from pathlib import Path
 
 RESULTS = []
 C_REF = "firmware: C twin -O2"
-RESULTS_PATH = Path(__file__).resolve().parent / "results.json"
+RESULTS_PATH = Path(
+    os.environ.get("RDC_BENCH_RESULTS")
+    or Path(__file__).resolve().parent.parent / "build" / "bench" / "results.json"
+)
 
 
 def record(benchmark, name, n_isr, sim_seconds=None, ref=C_REF, **extra):
@@ -92,5 +100,6 @@ def write(rows, path=RESULTS_PATH):
             old = {}
     old.update({r["name"]: r for r in rows})
     merged = with_ratios(list(old.values()))
+    path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps({"machine": machine(), "results": merged}, indent=1) + "\n")
     return merged
