@@ -42,6 +42,19 @@ class RunResult:
         return self.summary["metrics"]
 
 
+def _python_value(v):
+    """A numpy scalar (``np.int64(3)``, ``np.float64(0.1)``, ``np.bool_``) as the Python
+    value it stands for, so both kinds of number are accepted alike; arrays and lists
+    element by element."""
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, np.ndarray):
+        return [_python_value(x) for x in v.tolist()]
+    if isinstance(v, list | tuple):
+        return [_python_value(x) for x in v]
+    return v
+
+
 def _dict_overrides(d):
     if not isinstance(d, dict):
         raise scn.ScenarioError("scenario", d, "a dict of sections {section: {key: value}}")
@@ -49,13 +62,52 @@ def _dict_overrides(d):
     for section, table in d.items():
         if not isinstance(table, dict):
             raise scn.ScenarioError(section, table, f"a table {{key: value}} for [{section}]")
-        out += [(section, k, v) for k, v in table.items()]
+        out += [(section, k, _python_value(v)) for k, v in table.items()]
     return out
+
+
+def _overrides(overrides):
+    """``overrides`` checked: a list (or tuple) of ``"section.key=value"`` strings, as
+    ``--set`` takes them (a lone string would be read letter by letter)."""
+    allowed = 'a list of "section.key=value" strings (as --set takes them)'
+    if isinstance(overrides, str | bytes) or not isinstance(overrides, list | tuple):
+        raise scn.ScenarioError("overrides", overrides, allowed)
+    out = []
+    for o in overrides:
+        if isinstance(o, tuple) and len(o) == 3:
+            out.append((o[0], o[1], _python_value(o[2])))
+        elif isinstance(o, str):
+            out.append(o)
+        else:
+            raise scn.ScenarioError("overrides", o, allowed)
+    return out
+
+
+def _reference(reference):
+    """``reference``: False/None (the fixed-point firmware), True or ``"float"`` (its
+    float twin), as ``rdc-emu run --reference float``."""
+    if reference is None or reference is False:
+        return False
+    if reference is True or reference == "float":
+        return True
+    raise scn.ScenarioError("reference", reference, 'False, True or "float"')
+
+
+def _count(name, value, what):
+    """A whole number >= 1 (or None): ``processes`` and ``workers``."""
+    if value is None:
+        return None
+    if isinstance(value, np.integer):
+        value = int(value)
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise scn.ScenarioError(name, value, f"a whole number >= 1 ({what}) or None")
+    return value
 
 
 def load(scenario=None, overrides=()):
     """A resolved scenario from ``None`` (the default), a TOML path, or a dict of sections
     ``{"firmware": {"rdc": "traditional"}, ...}``, plus ``--set``-style overrides."""
+    overrides = _overrides(overrides)
     if scenario is None or isinstance(scenario, str | Path):
         return scn.load(scenario, overrides)
     return scn.loads("", [*_dict_overrides(scenario), *overrides])
@@ -69,6 +121,7 @@ def run(scenario=None, overrides=(), reference=False, firmware_c=None, cflags=""
     --firmware-c``; raises ``rdc.sil.FirmwareCrash`` if it crashes)."""
     from rdc.io.summary import simulate_scenario
 
+    reference = _reference(reference)
     sc = load(scenario, overrides)
     fw = None
     if firmware_c is not None:
@@ -99,6 +152,10 @@ def sweep(
     from rdc.exec.sweep import run_sweep
     from rdc.exec.sweep_spec import load_sweep
 
+    if not isinstance(spec, str | Path):
+        raise scn.ScenarioError("spec", spec, "the path of a sweep TOML file")
+    processes = _count("processes", processes, "local worker processes")
+    workers = _count("workers", workers, "Dask worker processes")
     sw = load_sweep(spec)
     table = run_sweep(
         sw,
