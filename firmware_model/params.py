@@ -4,21 +4,11 @@
 the integer parameter record the ISR reads, the tables it needs, and a report
 of the gains the firmware really uses (after quantisation) in SI units.
 
-Pole placement for ``bandwidth_hz``
------------------------------------
-Equation (1), ``P_RD/P_RES = (K_P s + K_I) / (s^2 + K_P s + K_I)``, is placed
-with both poles at ``-omega_n`` (critical damping, ``K_P = 2 omega_n``,
-``K_I = omega_n^2``).  For the continuous equation (1) the -3 dB frequency is
-``omega_n * sqrt(3 + sqrt(10)) = 2.4823 omega_n``; the firmware runs the loop
-in forward Euler at the ISR rate, which raises the -3 dB frequency (by about
-11 % at 600 Hz / 16 kHz), so ``omega_n`` is solved numerically such that the
-implemented discrete loop (``tracking_response``) is exactly -3 dB at
-``bandwidth_hz``.
-In observer mode the third gain is ``K_IIRD = kii_fraction * omega_n * K_IRD``
-(a slow integral term that removes the feed-forward offset, claim C6); the
-characteristic polynomial ``s^3 + K_P s^2 + K_I s + K_II`` stays stable for
-``kii_fraction < 2`` (Routh: ``K_P K_I > K_II``).  Explicit ``kp``, ``ki``,
-``kii`` override the placement.
+One job a module: the tracking-loop model and the bandwidth placement are in
+:mod:`firmware_model.loop_model`, the sample instants and the demodulation reference in
+:mod:`firmware_model.sampling`, the register-to-SI factors in :mod:`firmware_model.scales`;
+their names are importable from here too (the C twin's tools, the benches and the tests
+use ``firmware_model.params``).
 
 Register scale factors (T = 1/isr_hz, pp = pole pairs, I_FS = current scale)
 ---------------------------------------------------------------------------
@@ -33,7 +23,6 @@ Register scale factors (T = 1/isr_hz, pp = pole pairs, I_FS = current scale)
 * ``kx``: cross product (Q31 amplitude) -> angle LSB: ``1 / (pi * amp_nominal)``
 """
 
-import functools
 import math
 from dataclasses import dataclass
 
@@ -41,14 +30,44 @@ import numpy as np
 
 from firmware_model import registers as R
 from firmware_model.cmsis import ATAN2_COEFS_Q15, ATAN2_COEFS_Q31
-from firmware_model.convert import velocity_reg
+from firmware_model.comp_params import compensation_on, compensation_registers
+from firmware_model.comp_params import need as _need
 from firmware_model.cordic import ATAN_TABLE
 from firmware_model.gains import GAIN_MIN, GainError, quantize_gain
+from firmware_model.loop_model import (
+    BW_PER_OMEGA_N,
+    TWO_PI,
+    derived_gains,
+    tracking_loop,
+    tracking_poles,
+    tracking_response,
+)
+from firmware_model.sampling import demod_reference, sample_offset, sample_offsets
+from firmware_model.scales import register_scales, velocity_to_reg
 from firmware_model.trig import SIN_TABLE
 
-TWO_PI = 2.0 * math.pi
-# omega_3dB / omega_n of equation (1) at zeta = 1.
-BW_PER_OMEGA_N = math.sqrt(3.0 + math.sqrt(10.0))
+__all__ = [
+    "ANGLE_MODES",
+    "BW_PER_OMEGA_N",
+    "ERROR_MODES",
+    "INT_LIMITS",
+    "RDC_MODES",
+    "TWO_PI",
+    "Compiled",
+    "FirmwareConfig",
+    "GainError",
+    "compensation_on",
+    "compile_params",
+    "demod_reference",
+    "derived_gains",
+    "register_scales",
+    "sample_offset",
+    "sample_offsets",
+    "tracking_loop",
+    "tracking_poles",
+    "tracking_response",
+    "velocity_to_reg",
+]
 
 RDC_MODES = {"traditional": R.RDC_TRADITIONAL, "observer": R.RDC_OBSERVER}
 ANGLE_MODES = {
@@ -72,7 +91,8 @@ INT_LIMITS = {
 @dataclass
 class FirmwareConfig:
     """Firmware settings in engineering units.  No field has a default: the scenario
-    (``rdc.scenario.schema``) declares the defaults and ``rdc.scenario.firmware_map`` builds this record.
+    (``rdc.scenario.schema``) declares the defaults and ``rdc.scenario.firmware_map``
+    builds this record.
 
     Parameters
     ----------
@@ -194,175 +214,6 @@ class Compiled:
     ideal: dict
     scales: dict
     config: FirmwareConfig
-
-
-def _need(cond, field, value, allowed, lo=None, hi=None):
-    if not cond:
-        raise GainError(field, value, allowed, lo, hi)
-
-
-# --------------------------------------------------------------------------------------
-# The tracking loop as implemented: one model (response, poles, placement use it)
-# --------------------------------------------------------------------------------------
-
-
-def tracking_loop(kp, ki, kii, isr_hz):
-    """``P_RD / P_RES`` of the firmware's tracking loop as implemented (forward Euler at the
-    ISR rate, ``tracking.rdc_update``): numerator and denominator as polynomials in
-    ``d = z - 1`` (numpy coefficient arrays, highest power first).
-
-    The open loop is ``G = (kp' + ki' I + kii' I^2) / (z - 1)`` with ``I = z / (z - 1)``
-    (``v_int += x``, the sum including this sample), ``kp' = K_P T``, ``ki' = K_I T^2``,
-    ``kii' = K_II T^3``; ``H = G / (1 + G)``.  Over ``d^3``: ``num = kp' d^2 + ki' z d +
-    kii' z^2`` and ``den = d^3 + num``; without the third gain a factor ``d`` cancels.
-    Polynomials in ``d`` rather than ``z`` because the loop's poles and the frequencies of
-    interest sit close to ``z = 1``, where the expanded polynomial in ``z`` cancels
-    catastrophically.
-    """
-    T = 1.0 / isr_hz
-    a, b, c = kp * T, ki * T * T, kii * T**3
-    if c == 0.0:  # (a + b) d + b over d^2 + (a + b) d + b
-        return np.array([a + b, b]), np.array([1.0, a + b, b])
-    num = np.array([a + b + c, b + 2.0 * c, c])
-    return num, np.concatenate(([1.0], num))
-
-
-def tracking_response(f, kp, ki, kii, isr_hz):
-    """``P_RD / P_RES`` of :func:`tracking_loop` at frequencies ``f`` [Hz] (numpy, complex)."""
-    num, den = tracking_loop(kp, ki, kii, isr_hz)
-    half = math.pi * np.asarray(f, float) / isr_hz
-    d = 2j * np.sin(half) * np.exp(1j * half)  # z - 1 without cancellation
-    return np.polyval(num, d) / np.polyval(den, d)
-
-
-def tracking_poles(kp, ki, kii, isr_hz):
-    """Closed-loop poles (z-plane) of :func:`tracking_loop`: 1 + the roots in ``d``."""
-    return 1.0 + np.roots(tracking_loop(kp, ki, kii, isr_hz)[1])
-
-
-def _third_gain_setting(cfg):
-    """(field, value) of the setting that gives K_IIRD, or (None, None) if it is off."""
-    if cfg.rdc != "observer":
-        return None, None
-    if cfg.kii is not None:
-        return ("kii", cfg.kii) if cfg.kii else (None, None)
-    if cfg.kii_fraction:
-        return "kii_fraction", cfg.kii_fraction
-    return None, None
-
-
-def _third_gain(wn, ki, cfg):
-    """K_IIRD: 0 in traditional mode, the explicit kii, else kii_fraction * omega_n * K_IRD."""
-    if cfg.rdc != "observer":
-        return 0.0
-    if cfg.kii is not None:
-        return cfg.kii
-    return cfg.kii_fraction * wn * ki
-
-
-def _placed(wn, cfg):
-    return 2.0 * wn, wn * wn, _third_gain(wn, wn * wn, cfg)
-
-
-@functools.lru_cache(maxsize=4096)
-def _placed_omega_n(bandwidth_hz, isr_hz, rdc, kii, kii_fraction):
-    """omega_n of the placement (``derived_gains``), by bisection: 80 halvings of
-    [0.2, 3] x the continuous value.  Cached: a sweep compiles the same bandwidth for many
-    scenarios, and the bisection (~2 ms) is most of a compile."""
-    cfg = _ThirdGainKeys(rdc, kii, kii_fraction)
-    target = 1.0 / math.sqrt(2.0)
-    lo = 0.2 * TWO_PI * bandwidth_hz / BW_PER_OMEGA_N
-    hi = 3.0 * TWO_PI * bandwidth_hz / BW_PER_OMEGA_N
-    for _ in range(80):
-        mid = 0.5 * (lo + hi)
-        h = abs(tracking_response([bandwidth_hz], *_placed(mid, cfg), isr_hz)[0])
-        if h < target:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
-
-
-@dataclass(frozen=True)
-class _ThirdGainKeys:
-    """The settings ``_third_gain`` reads (so the placement can be cached on them)."""
-
-    rdc: str
-    kii: float | None
-    kii_fraction: float
-
-
-def derived_gains(cfg):
-    """K_PRD, K_IRD, K_IIRD [1/s, 1/s^2, 1/s^3] from the config (SI, unquantised).
-
-    Placement (module docstring): both poles of equation (1) at ``-omega_n``,
-    ``omega_n`` solved (bisection) so that the implemented discrete loop, with
-    ``K_IIRD`` in observer mode, is -3 dB at ``bandwidth_hz``.  Explicit ``kp``,
-    ``ki``, ``kii`` override.  Raises GainError if the placed loop is unstable.
-    """
-    if cfg.kp is not None and cfg.ki is not None:
-        wn = math.sqrt(cfg.ki)
-    else:
-        target = 1.0 / math.sqrt(2.0)
-        wn = _placed_omega_n(cfg.bandwidth_hz, cfg.isr_hz, cfg.rdc, cfg.kii, cfg.kii_fraction)
-        kp, ki, kii = _placed(wn, cfg)
-        ok = np.all(np.abs(tracking_poles(kp, ki, kii, cfg.isr_hz)) < 1.0)
-        h = abs(tracking_response([cfg.bandwidth_hz], kp, ki, kii, cfg.isr_hz)[0])
-        if not ok or abs(h - target) > 1e-6:
-            field, value = _third_gain_setting(cfg)
-            if kii and field is not None:
-                # the placement without the third gain would work: K_II is the culprit
-                raise GainError(
-                    field,
-                    value,
-                    "a K_IIRD with which the placed loop is stable and -3 dB at bandwidth_hz "
-                    "(too large a K_IIRD destabilises it; too small a one puts the third pole "
-                    "on z = 1 within float precision; use 0 to switch it off)",
-                )
-            raise GainError(
-                "bandwidth_hz",
-                cfg.bandwidth_hz,
-                f"a bandwidth the ISR-rate loop can realise stably at isr_hz = {cfg.isr_hz:g}",
-            )
-    kp = cfg.kp if cfg.kp is not None else 2.0 * wn
-    ki = cfg.ki if cfg.ki is not None else wn * wn
-    return kp, ki, _third_gain(wn, ki, cfg)
-
-
-def sample_offset(t0, j, n, T):
-    """Instant of sample ``j`` of ``n`` within the ISR period [s]: ``(t0 + j T/n) mod T``."""
-    t = t0 + j * T / n
-    return t - T if t >= T else t
-
-
-def demod_reference(cfg):
-    """Q15 reference table (M phases x N samples) of the carrier at the sample instants.
-
-    Entry ``[m, j]`` is ``sin(2 pi f_ex (m T + t_j) + phi)`` in Q15 (rounded half
-    to even, saturated at 32767), ``t_j = (sample_time + j T / N) mod T`` (the
-    samples of ISR ``k`` are taken within its period).  In rectify mode only its
-    sign is used.  ``M = round(isr_hz / excitation_hz)`` (``compile_params`` checks
-    that the ratio is one of ``registers.CARRIER_RATIOS`` before calling this).
-
-    Scaling and overflow
-    --------------------
-    The sine is computed in float64 (``math.sin``, [-1, 1]).  Output: int16 array of
-    shape ``(M, N)``, Q15 (1.0 = 32768): ``round(v * 32768)`` with Python's ``round``
-    (round half to even; ``v * 32768`` is exact in float64), saturated to
-    [-32768, 32767], so only ``v = 1.0`` (32768) saturates, to 32767; ``v = -1.0``
-    gives -32768 exactly.  Nothing wraps.
-    """
-    T = 1.0 / cfg.isr_hz
-    m_ph = int(round(cfg.isr_hz / cfg.excitation_hz))
-    n = cfg.samples_per_isr
-    ref = np.zeros((m_ph, n), np.int16)
-    phi = math.radians(cfg.carrier_phase_deg)
-    for m in range(m_ph):
-        for j in range(n):
-            t = m * T + sample_offset(cfg.sample_time_us * 1e-6, j, n, T)
-            v = math.sin(TWO_PI * cfg.excitation_hz * t + phi)
-            ref[m, j] = max(-32768, min(32767, round(v * 32768.0)))
-    return ref
 
 
 # --------------------------------------------------------------------------------------
@@ -596,83 +447,12 @@ def _limits(cfg, p):
     p["track_lim"] = trk
 
 
-def compensation_on(cfg):
-    """Whether the compensation stage runs: any of its four settings is not neutral."""
-    return (
-        cfg.comp_offset_sin,
-        cfg.comp_offset_cos,
-        cfg.comp_gain_cos,
-        cfg.comp_quadrature_deg,
-    ) != (
-        0.0,
-        0.0,
-        1.0,
-        0.0,
-    )
-
-
-def _offset_q31(name, f):
-    """An offset (fraction of ADC full scale) in Q31, rounded half to even; GainError
-    naming ``name`` unless it is finite and in [-1, 1 - 2^-31]."""
-    ok = math.isfinite(f) and -1.0 <= f and round(f * 2.0**31) <= 2**31 - 1
-    _need(ok, name, f, "-1 <= offset < 1 (fraction of ADC full scale, Q31)", -1.0, 1.0 - 2.0**-31)
-    return int(round(f * 2.0**31))
-
-
-def _compensation(cfg, p):
-    """The compensation registers (``firmware_model.compensation``); returns (ideal
-    integer-unit values, quantised SI).  Neutral settings leave ``comp_mode`` 0 and every
-    compensation register 0: the registers of a run without compensation are unchanged."""
-    if not compensation_on(cfg):
-        return {"comp_off_sin": 0.0, "comp_off_cos": 0.0, "comp_kc": 1.0, "comp_kq": 0.0}, {
-            "comp_offset_sin": 0.0,
-            "comp_offset_cos": 0.0,
-            "comp_gain_cos": 1.0,
-            "comp_quadrature_deg": 0.0,
-        }
-    q_deg, g = cfg.comp_quadrature_deg, cfg.comp_gain_cos
-    _need(
-        math.isfinite(q_deg) and abs(q_deg) < 90.0,
-        "comp_quadrature_deg",
-        q_deg,
-        "|deg| < 90 (electrical)",
-        -90.0,
-        90.0,
-    )
-    _need(math.isfinite(g) and g > 0.0, "comp_gain_cos", g, "> 0", 0.0)
-    p["comp_mode"] = R.COMP_ON
-    p["comp_off_sin"] = _offset_q31("comp_offset_sin", cfg.comp_offset_sin)
-    p["comp_off_cos"] = _offset_q31("comp_offset_cos", cfg.comp_offset_cos)
-    q = math.radians(q_deg)
-    kc = g / math.cos(q)
-    m, s, kc_q = quantize_gain(kc, "comp_gain_cos", g, 1.0 / math.cos(q), "")
-    p["comp_kc_m"], p["comp_kc_s"] = m, s
-    kq = math.tan(q)
-    q_lo = math.degrees(math.atan(GAIN_MIN))
-    m, s, kq_q = quantize_gain(kq, "comp_quadrature_deg", q_deg, None, "[deg]", bounds=(q_lo, 90))
-    p["comp_kq_m"], p["comp_kq_s"] = m, s
-    q_q = math.atan(kq_q)
-    ideal = {
-        "comp_off_sin": cfg.comp_offset_sin * 2.0**31,
-        "comp_off_cos": cfg.comp_offset_cos * 2.0**31,
-        "comp_kc": kc,
-        "comp_kq": kq,
-    }
-    si = {
-        "comp_offset_sin": int(p["comp_off_sin"]) / 2.0**31,
-        "comp_offset_cos": int(p["comp_off_cos"]) / 2.0**31,
-        "comp_gain_cos": kc_q * math.cos(q_q),
-        "comp_quadrature_deg": math.degrees(q_q),
-    }
-    return ideal, si
-
-
 def compile_params(cfg):
     """Compile ``cfg`` to registers.  Raises GainError naming the FirmwareConfig field.
 
     Five steps: ``_validate`` (settings the firmware cannot use), ``_modes`` (mode and
     size registers), ``_gains`` (loop placement, stability and every mantissa/shift gain),
-    ``_limits`` (current limit and fault thresholds) and ``_compensation`` (the resolver
+    ``_limits`` (current limit and fault thresholds) and ``compensation_registers`` (the resolver
     compensation: ``comp_off_* = round(f * 2^31)`` Q31, checked in [-1, 1 - 2^-31];
     ``comp_kc = comp_gain_cos / cos(q)`` and ``comp_kq = tan(q)`` as mantissa/shift gains,
     ``quantize_gain``; all 0 when the settings are neutral).
@@ -695,7 +475,7 @@ def compile_params(cfg):
     _modes(cfg, p)
     ideal, gains = _gains(cfg, p)
     _limits(cfg, p)
-    comp_ideal, comp_si = _compensation(cfg, p)
+    comp_ideal, comp_si = compensation_registers(cfg, p)
     ideal.update(comp_ideal)
     ifs = cfg.current_scale_a
     gains_si = {
@@ -714,47 +494,3 @@ def compile_params(cfg):
         gains_si["kt_over_j"] = 0.0
     tables = (demod_reference(cfg), ATAN_TABLE, SIN_TABLE, ATAN2_COEFS_Q31, ATAN2_COEFS_Q15)
     return Compiled(p, tables, gains_si, ideal, register_scales(cfg), cfg)
-
-
-def register_scales(cfg):
-    """Factors from register LSB to SI (mechanical where it says so).
-
-    ``angle_rad_elec`` per LSB of an electrical angle register (``pres``, ``prd``,
-    ``err``: 2^32 LSB per electrical turn); ``angle_rad_mech`` per LSB of the
-    mechanical angle register ``p_mech`` (2^32 LSB per mechanical turn: the firmware
-    has already divided by the pole pairs, so the factor is the same, not a further
-    ``/ pp``); ``vel_rad_s`` per vel Q16 LSB (electrical LSB per ISR, given as
-    mechanical rad/s); ``acc_rad_s2`` per acc Q16 LSB (mechanical); ``cur_a`` per
-    Q15 current LSB; ``td_nm`` per acc Q16 LSB of ``a_dist`` (J_est times the
-    mechanical acceleration).
-    """
-    angle = TWO_PI / 2.0**32
-    pp = cfg.pole_pairs
-    vel = angle * cfg.isr_hz * 2.0**-16 / pp
-    acc = angle * cfg.isr_hz**2 * 2.0**-16 / pp
-    j_est = cfg.kt_nm_per_a / cfg.kt_over_j_est
-    return {
-        "angle_rad_elec": angle,
-        "angle_rad_mech": angle,
-        "vel_rad_s": vel,
-        "acc_rad_s2": acc,
-        "cur_a": cfg.current_scale_a / 2.0**15,
-        "td_nm": acc * j_est,
-    }
-
-
-def velocity_to_reg(omega_rad_s, cfg):
-    """Mechanical speed [rad/s] to the vel Q16 register value (int, rounded, clamped).
-
-    Scaling and overflow
-    --------------------
-    Input ``omega_rad_s`` float [rad/s] (mechanical).  Output a Python int in vel Q16
-    (electrical angle LSB per ISR, 16 fractional bits, ``register_scales(cfg)["vel_rad_s"]``
-    rad/s per LSB): ``round(omega / vel_rad_s)`` with Python's ``round`` (round half to
-    even), then clamped (saturated) to ``[-VEL_LIMIT, VEL_LIMIT]`` = +-2^46, the range
-    ``isr`` accepts for ``v_cmd``, by ``convert.velocity_reg`` (the one conversion the
-    closed loop uses too).  Nothing wraps.  A NaN or infinite speed raises ValueError.
-    """
-    if not math.isfinite(omega_rad_s):  # the jitted conversion cannot raise
-        raise ValueError(f"velocity_to_reg: omega_rad_s = {omega_rad_s!r}: must be finite")
-    return int(velocity_reg(omega_rad_s, register_scales(cfg)["vel_rad_s"]))
