@@ -12,8 +12,8 @@ import time
 from report import record
 
 from rdc.exec.sweep import run_sweep
+from rdc.exec.sweep_parse import loads_sweep
 from rdc.exec.sweep_run import run_scenario
-from rdc.exec.sweep_spec import loads_sweep
 
 SWEEP = """
 [sweep]

@@ -97,7 +97,7 @@ def sweep(
     cluster), ``scheduler`` (an address) or ``client`` (a ``distributed.Client``).
     """
     from rdc.exec.sweep import run_sweep
-    from rdc.exec.sweep_spec import load_sweep
+    from rdc.exec.sweep_parse import load_sweep
 
     sw = load_sweep(spec)
     table = run_sweep(

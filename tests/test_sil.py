@@ -309,7 +309,8 @@ def test_sweep_with_c_twin_equals_model(example_isr, tmp_path):
     the model's sweep (C firmware: no saturation counters, fault names or err rms); the
     store's fingerprint includes the firmware, so another firmware does not resume it."""
     from rdc.exec.sweep import run_sweep
-    from rdc.exec.sweep_spec import SweepError, loads_sweep
+    from rdc.exec.sweep_parse import loads_sweep
+    from rdc.exec.sweep_spec import SweepError
 
     model_rows = run_sweep(loads_sweep(SWEEP), tmp_path / "m", processes=1).to_pylist()
     sw = loads_sweep(SWEEP)

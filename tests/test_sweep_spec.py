@@ -1,4 +1,5 @@
-"""Sweep files (rdc.exec.sweep_spec): axes, numbering, draws, and one test per kind of bad file."""
+"""Sweep files (rdc.exec.sweep_parse, rdc.exec.sweep_spec): axes, numbering, draws, and one
+test per kind of bad file."""
 
 import math
 
@@ -6,7 +7,8 @@ import numpy as np
 import pytest
 
 from rdc.cli import main
-from rdc.exec.sweep_spec import MAX_SCENARIOS, SweepError, load_sweep, loads_sweep
+from rdc.exec.sweep_parse import load_sweep, loads_sweep
+from rdc.exec.sweep_spec import MAX_SCENARIOS, SweepError
 
 GOOD = """
 [sweep]

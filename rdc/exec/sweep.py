@@ -32,7 +32,8 @@ from pathlib import Path
 from rdc import __version__
 from rdc import scenario as scn
 from rdc.exec.pool import cores, run_jobs
-from rdc.exec.sweep_spec import MAX_SCENARIOS, SweepError, load_sweep, loads_sweep
+from rdc.exec.sweep_parse import load_sweep, loads_sweep
+from rdc.exec.sweep_spec import MAX_SCENARIOS, SweepError
 
 MARKER = ".rdc-emu-sweep"
 INSTALL_CLUSTER = "pip install 'rdc-emu[cluster]' (dask[distributed])"

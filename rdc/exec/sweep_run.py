@@ -11,26 +11,12 @@ import time
 
 import numpy as np
 
+from rdc.exec.sweep_columns import METRIC_COLUMNS, SATURATION_COLUMNS
 from rdc.io.summary import summarize
 from rdc.sim.driver import build, simulate
 
 # The plant's trace columns: a row whose simulation left them non-finite diverged.
 PLANT_COLUMNS = ("t", "theta", "omega", "alpha", "td", "iq", "iq_cmd")
-SATURATION_COLUMNS = ("sat_adc", "sat_demod", "sat_vel", "sat_acc", "sat_cur")
-#: Every metric column of a row, in order.
-METRIC_COLUMNS = (
-    "rise_time_s",
-    "overshoot_pct",
-    "settling_time_s",
-    "oscillation_cycles",
-    "err_rms",
-    "v_ripple_rms",
-    *SATURATION_COLUMNS,
-    "faults",
-)
-#: Names a sweep file's ``metrics`` may list: every column, and ``saturation`` (all
-#: ``sat_*`` columns).
-METRIC_NAMES = (*METRIC_COLUMNS, "saturation")
 
 
 def csv_cell(v):

@@ -8,7 +8,8 @@
 import textwrap
 
 from rdc.fmt import fmt_value as _fmt_value
-from rdc.scenario import MAX_FILE_BYTES, rules_for
+from rdc.scenario.reader import MAX_FILE_BYTES
+from rdc.scenario.rules import rules_for
 from rdc.scenario.schema import FIELDS, SCHEMA, SECTION_NOTES, SECTIONS
 
 __all__ = ["DEFAULT_SCENARIO_TEXT", "schema_markdown"]
