@@ -448,3 +448,24 @@ def test_tracking_model_is_well_conditioned_near_z_1(bw, isr):
         f = np.array([0.1 * bw, bw, 3 * bw])
         want = discrete_response(f, g["kp"], g["ki"], g["kii"], isr)
         assert np.allclose(tracking_response(f, g["kp"], g["ki"], g["kii"], isr), want, rtol=1e-12)
+
+
+@pytest.mark.parametrize("n", [1, 2, 4, 8, 16])
+@pytest.mark.parametrize("t0_us", [0.0, 15.625, 40.0, 62.0])
+def test_sample_offsets_are_every_sample_offset(n, t0_us):
+    from firmware_model.params import sample_offset, sample_offsets
+
+    T = 1.0 / 16000.0
+    got = sample_offsets(16000.0, n, t0_us)
+    assert got == tuple(sample_offset(t0_us * 1e-6, j, n, T) for j in range(n))
+    assert all(0.0 <= t < T for t in got)
+
+
+def test_params_reexports_the_split_modules():
+    from firmware_model import comp_params, loop_model, params, sampling, scales
+
+    assert params.tracking_response is loop_model.tracking_response
+    assert params.derived_gains is loop_model.derived_gains
+    assert params.demod_reference is sampling.demod_reference
+    assert params.register_scales is scales.register_scales
+    assert params.compensation_on is comp_params.compensation_on

@@ -1,7 +1,10 @@
 """Tests of rdc.scenario: schema, defaults, validation errors, overrides, generated docs."""
 
 import math
+import os
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -415,6 +418,41 @@ def test_docs_scenario_md_is_up_to_date():
         "docs/scenario.md is stale: regenerate with "
         "`.venv/bin/python -m rdc.scenario > docs/scenario.md`"
     )
+
+
+def test_python_m_rdc_scenario_writes_the_page_and_the_defaults():
+    env = {**os.environ, "PYTHONPATH": str(DOCS.parents[1])}
+    run = [sys.executable, "-m", "rdc.scenario"]
+    page = subprocess.run(run, capture_output=True, text=True, env=env, check=True).stdout
+    assert page == schema_markdown()
+    defaults = subprocess.run(
+        [*run, "--defaults"], capture_output=True, text=True, env=env, check=True
+    ).stdout
+    assert defaults == DEFAULT_SCENARIO_TEXT
+
+
+def test_the_package_face_is_its_modules_names():
+    from rdc.scenario import overrides, reader, resolve, rules
+
+    assert scenario.load is resolve.load and scenario.derive is resolve.derive
+    assert scenario.RULES is rules.RULES and scenario.parse_override is overrides.parse_override
+    assert scenario.MAX_FILE_BYTES == reader.MAX_FILE_BYTES == 2**20
+    assert not hasattr(scenario, "__getattr__")
+
+
+def test_latency_rule_uses_the_firmware_sample_instants():
+    from firmware_model.sampling import sample_offsets
+
+    # 4 samples from 40 us in a 62.5 us period: 40, 55.625, then 8.75 and 24.375 (wrapped
+    # into the same period), so the last instant is the second sample's.
+    offs = sample_offsets(16000.0, 4, 40.0)
+    assert [round(t * 1e6, 9) for t in offs] == [40.0, 55.625, 8.75, 24.375]
+    last = max(offs) * 1e6
+    base = "[run]\nisr_hz = 16000\n[adc]\nsamples_per_isr = 4\nsample_time_us = 40.0\n"
+    loads(base + f"[plant]\nlatency_us = {last + 1e-3}\n")
+    err = _error(base + f"[plant]\nlatency_us = {last - 1e-3}\n")
+    assert err.key == "plant.latency_us"
+    assert f"{last:.4g} [us]" in str(err)
 
 
 def test_schema_markdown_lists_every_key():

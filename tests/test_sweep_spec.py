@@ -208,3 +208,24 @@ def test_unbounded_files_are_refused_at_once(tmp_path):
     with pytest.raises(SweepError) as e:
         load_sweep(tmp_path / "s.toml")
     assert e.value.key == "sweep.base" and "1 MiB" in str(e.value)
+
+
+def test_the_parser_imports_no_runner():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = (
+        "import sys, rdc.exec.sweep_parse; "
+        "print(sorted(m for m in sys.modules if m.startswith(('rdc.sim', 'rdc.exec.sweep_run'))))"
+    )
+    root = str(Path(__file__).resolve().parents[1])
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=root,
+        env={"PYTHONPATH": root, "PATH": ""},
+    ).stdout
+    assert out.strip() == "[]"
