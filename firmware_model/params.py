@@ -469,6 +469,21 @@ def compile_params(cfg):
     (angle LSB), checked 1..2^31 - 1 (GainError outside).  ``log2_n`` (of a power of two)
     and ``n_phases`` (a ratio checked to be within 1e-9 of an integer) are rounded to those
     integers.  The demodulation reference: ``demod_reference``.
+
+    Parameters
+    ----------
+    cfg : FirmwareConfig
+        The settings in engineering units.
+
+    Returns
+    -------
+    Compiled
+        Registers, tables, quantised gains (SI), ideal gains and scales.
+
+    Raises
+    ------
+    GainError
+        Naming the FirmwareConfig field the firmware cannot represent.
     """
     _validate(cfg)
     p = R.new_params()

@@ -106,7 +106,13 @@ class Sweep:
         return self.grid_size * self.samples
 
     def axis_values(self, index):
-        """``{axis key: value}`` of scenario ``index`` (grid points and draws)."""
+        """``{axis key: value}`` of scenario ``index`` (grid points and draws).
+
+        Parameters
+        ----------
+        index : int in 0..count-1
+            The scenario.
+        """
         if not 0 <= index < self.count:
             raise IndexError(f"scenario index {index}: must be in 0..{self.count - 1}")
         g, s = divmod(index, self.samples)
@@ -127,12 +133,24 @@ class Sweep:
         return out
 
     def run_seed(self, index):
-        """``run.seed`` of scenario ``index`` when neither an axis nor ``[set]`` fixes it."""
+        """``run.seed`` of scenario ``index`` when neither an axis nor ``[set]`` fixes it.
+
+        Parameters
+        ----------
+        index : int in 0..count-1
+            The scenario.
+        """
         return int(np.random.SeedSequence([self.seed, index, 1]).generate_state(1)[0])
 
     def overrides(self, index):
         """The ``(section, key, value)`` overrides that make scenario ``index`` from the
-        base: ``[set]``, then the derived ``run.seed``, then the axes."""
+        base: ``[set]``, then the derived ``run.seed``, then the axes.
+
+        Parameters
+        ----------
+        index : int in 0..count-1
+            The scenario.
+        """
         ov = list(self.fixed)
         named = {f"{s}.{k}" for s, k, _ in ov} | {a.key for a in self.axes}
         if "run.seed" not in named:
@@ -143,7 +161,13 @@ class Sweep:
         return ov
 
     def scenario(self, index):
-        """The resolved scenario of ``index``; ScenarioError naming the axis and index."""
+        """The resolved scenario of ``index``; ScenarioError naming the axis and index.
+
+        Parameters
+        ----------
+        index : int in 0..count-1
+            The scenario.
+        """
         try:
             return scn.loads(self.base_text, self.overrides(index))
         except scn.ScenarioError as e:
