@@ -150,7 +150,7 @@ def sweep(
     cluster), ``scheduler`` (an address) or ``client`` (a ``distributed.Client``).
     """
     from rdc.exec.sweep import run_sweep
-    from rdc.exec.sweep_spec import load_sweep
+    from rdc.exec.sweep_parse import load_sweep
 
     if not isinstance(spec, str | Path):
         raise scn.ScenarioError("spec", spec, "the path of a sweep TOML file")

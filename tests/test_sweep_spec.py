@@ -1,4 +1,5 @@
-"""Sweep files (rdc.exec.sweep_spec): axes, numbering, draws, and one test per kind of bad file."""
+"""Sweep files (rdc.exec.sweep_parse, rdc.exec.sweep_spec): axes, numbering, draws, and one
+test per kind of bad file."""
 
 import math
 
@@ -6,7 +7,8 @@ import numpy as np
 import pytest
 
 from rdc.cli import main
-from rdc.exec.sweep_spec import MAX_SCENARIOS, SweepError, load_sweep, loads_sweep
+from rdc.exec.sweep_parse import load_sweep, loads_sweep
+from rdc.exec.sweep_spec import MAX_SCENARIOS, SweepError
 
 GOOD = """
 [sweep]
@@ -206,3 +208,24 @@ def test_unbounded_files_are_refused_at_once(tmp_path):
     with pytest.raises(SweepError) as e:
         load_sweep(tmp_path / "s.toml")
     assert e.value.key == "sweep.base" and "1 MiB" in str(e.value)
+
+
+def test_the_parser_imports_no_runner():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = (
+        "import sys, rdc.exec.sweep_parse; "
+        "print(sorted(m for m in sys.modules if m.startswith(('rdc.sim', 'rdc.exec.sweep_run'))))"
+    )
+    root = str(Path(__file__).resolve().parents[1])
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=root,
+        env={"PYTHONPATH": root, "PATH": ""},
+    ).stdout
+    assert out.strip() == "[]"
