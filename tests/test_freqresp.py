@@ -5,13 +5,16 @@ import pytest
 
 from rdc import scenario as scn
 from rdc.analysis import freqresp as fr
+from rdc.analysis import loop_models as lm
+from rdc.analysis import margins as mg
+from rdc.analysis.signals import fit_phasor
 from rdc.sim.driver import build
 
 
 def test_fit_phasor_recovers_a_sine():
     t = np.arange(4000) / 16000.0
     y = 0.3 + 2.0 * np.sin(2 * np.pi * 50 * t + 0.7)
-    h = fr.fit_phasor(t, y, 50.0)
+    h = fit_phasor(t, y, 50.0)
     assert abs(abs(h) - 2.0) < 1e-12 and abs(np.angle(h) - 0.7) < 1e-12
 
 
@@ -20,7 +23,7 @@ def test_margins_of_an_integrator_with_delay():
     f = np.geomspace(1, 1000, 400)
     s = 2j * np.pi * f
     w0, tau = 2 * np.pi * 100, 1e-3
-    fc, pm, gm = fr.margins(f, w0 / s * np.exp(-s * tau))
+    fc, pm, gm = mg.margins(f, w0 / s * np.exp(-s * tau))
     assert abs(fc - 100) < 0.5
     assert abs(pm - (90 - np.degrees(w0 * tau))) < 0.5
     # -180 deg at w tau = pi/2 -> 250 Hz; |L| there = 100/250 -> GM = 7.96 dB
@@ -38,8 +41,8 @@ def test_velocity_open_loop_matches_the_analytic_model(mode):
     sc = scn.load(None, [f"firmware.rdc={mode}", "adc.bits=16"])
     f = np.geomspace(20, 600, 10)
     r = fr.measure(sc, "velocity-open", f)
-    loop, _, _ = fr.velocity_loop_model(sc, f, build(sc).compiled.gains)
-    dmag = fr.db(r["h"]) - fr.db(loop)
+    loop, _, _ = lm.velocity_loop_model(sc, f, build(sc).compiled.gains)
+    dmag = mg.db(r["h"]) - mg.db(loop)
     dph = np.degrees(np.angle(r["h"] / loop))
     assert np.max(np.abs(dmag)) < 0.3, dmag
     assert np.max(np.abs(dph)) < 1.5, dph
@@ -61,8 +64,8 @@ def test_sensor_position_matches_the_implemented_loop():
     f = np.geomspace(10, 1500, 8)
     r = fr.measure(sc, "sensor-position", f)
     g = build(sc).compiled.gains
-    hd = fr.discrete_tracking_response(f, g["kp"], g["ki"], 0.0, sc["run"]["isr_hz"])
-    assert np.max(np.abs(fr.db(r["h"]) - fr.db(hd))) < 0.05
+    hd = lm.discrete_tracking_response(f, g["kp"], g["ki"], 0.0, sc["run"]["isr_hz"])
+    assert np.max(np.abs(mg.db(r["h"]) - mg.db(hd))) < 0.05
     assert np.max(np.abs(np.degrees(np.angle(r["h"] / hd)))) < 0.5
 
 
@@ -81,7 +84,7 @@ def test_observer_velocity_feedback_has_no_rdc_lag_in_operation():
     obs = fr.measure(scn.load(None, ["firmware.rdc=observer"]), "velocity-estimate", f)["h"]
     assert np.all(np.degrees(np.angle(trad)) < -10)
     assert np.all(np.abs(np.degrees(np.angle(obs))) < 4)
-    assert np.all(np.abs(fr.db(obs)) < 0.5)
+    assert np.all(np.abs(mg.db(obs)) < 0.5)
 
 
 def test_velocity_divider_in_the_measured_loop_and_the_model():
@@ -91,8 +94,8 @@ def test_velocity_divider_in_the_measured_loop_and_the_model():
     f = np.geomspace(20, 400, 8)
     sc4 = scn.load(None, ["firmware.rdc=traditional", "adc.bits=16", "firmware.velocity_divider=4"])
     r4 = fr.measure(sc4, "velocity-open", f)
-    loop4, _, _ = fr.velocity_loop_model(sc4, f, build(sc4).compiled.gains)
-    assert np.max(np.abs(fr.db(r4["h"]) - fr.db(loop4))) < 0.3
+    loop4, _, _ = lm.velocity_loop_model(sc4, f, build(sc4).compiled.gains)
+    assert np.max(np.abs(mg.db(r4["h"]) - mg.db(loop4))) < 0.3
     assert np.max(np.abs(np.degrees(np.angle(r4["h"] / loop4)))) < 2.0
     sc1 = scn.load(None, ["firmware.rdc=traditional", "adc.bits=16"])
     r1 = fr.measure(sc1, "velocity-open", np.array([200.0]))
@@ -110,6 +113,6 @@ def test_sensor_velocity_matches_the_forward_difference_model(mode):
     sc = scn.load(None, [f"firmware.rdc={mode}", "motion.kind=sine"])
     f = np.geomspace(10, 1500, 8)
     r = fr.measure(sc, "sensor-velocity", f)
-    hm = fr.velocity_estimate_model(sc, f, build(sc).compiled.gains, in_operation=False)
-    assert np.max(np.abs(fr.db(r["h"]) - fr.db(hm))) < 0.05
+    hm = lm.velocity_estimate_model(sc, f, build(sc).compiled.gains, in_operation=False)
+    assert np.max(np.abs(mg.db(r["h"]) - mg.db(hm))) < 0.05
     assert np.max(np.abs(np.degrees(np.angle(r["h"] / hm)))) < 0.5

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from rdc import scenario
-from rdc.analysis.freqresp import fit_phasor, measure
+from rdc.analysis.freqresp import measure
+from rdc.analysis.signals import fit_phasor
 from rdc.sim.driver import build, simulate
 
 POLE_PAIRS = range(1, 9)

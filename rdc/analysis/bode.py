@@ -8,6 +8,9 @@ import numpy as np
 
 from rdc import scenario as scn
 from rdc.analysis import freqresp as fr
+from rdc.analysis import loop_models as lm
+from rdc.analysis import margins as mg
+from rdc.analysis import tuning
 from rdc.io.output import check_out_dir, output_dir, refuse_ignored, write_json
 from rdc.io.plots import bode_plot
 from rdc.scenario.schema import FIELDS
@@ -34,20 +37,20 @@ def analytic_overlays(sc, response, f, g):
     if response == "sensor-position":
         kii = g["kii"] if sc["firmware"]["rdc"] == "observer" else 0.0
         name = "equation (1)" if not kii else "third-order observer form"
-        h1 = fr.eq1_response(f, g["kp"], g["ki"], kii)
+        h1 = lm.eq1_response(f, g["kp"], g["ki"], kii)
         out.append((f"{name}, continuous (python-control)", h1))
-        tau = fr.eq1_delay_s(g["kp"], g["ki"], isr)
+        tau = lm.eq1_delay_s(g["kp"], g["ki"], isr)
         out.append(
             (f"{name} with the timing delay {tau * 1e6:.1f} us", h1 * np.exp(-2j * np.pi * f * tau))
         )
         out.append(
             (
                 "as implemented: forward Euler at the ISR rate",
-                fr.discrete_tracking_response(f, g["kp"], g["ki"], kii, isr),
+                lm.discrete_tracking_response(f, g["kp"], g["ki"], kii, isr),
             )
         )
     elif response in ("velocity-open", "velocity-closed"):
-        loop, closed, tau = fr.velocity_loop_model(sc, f, g)
+        loop, closed, tau = lm.velocity_loop_model(sc, f, g)
         out.append(
             (
                 f"analytic (rigid plant, current loop, {tau * 1e6:.1f} us delay)",
@@ -61,7 +64,7 @@ def analytic_overlays(sc, response, f, g):
             if in_op and sc["firmware"]["rdc"] == "observer"
             else "implemented tracking loop x forward difference"
         )
-        out.append((label, fr.velocity_estimate_model(sc, f, g, in_op)))
+        out.append((label, lm.velocity_estimate_model(sc, f, g, in_op)))
     return out
 
 
@@ -205,8 +208,8 @@ def bode_command(
         "again at half the excitation: reliable if the response changes by <= 25 % and the "
         "rotor's oscillation spans >= 1 ADC code",
         "f_hz": f.tolist(),
-        "mag_db": fr.db(h).tolist(),
-        "phase_deg": fr.phase_deg(h).tolist(),
+        "mag_db": mg.db(h).tolist(),
+        "phase_deg": mg.phase_deg(h).tolist(),
         "rel_change_at_half_excitation": r["rel_err"].tolist(),
         "rotor_motion_adc_codes": r["motion_codes"].tolist(),
         "reliable": ok.tolist(),
@@ -216,18 +219,18 @@ def bode_command(
     for label, ha in analytic_overlays(sc, response, f, gains):
         curves.append((label, ha, "--"))
         info.setdefault("analytic", {})[label] = {
-            "mag_db": fr.db(ha).tolist(),
-            "phase_deg": fr.phase_deg(ha).tolist(),
+            "mag_db": mg.db(ha).tolist(),
+            "phase_deg": mg.phase_deg(ha).tolist(),
         }
     if response == "velocity-open":
-        fc, pm, gm = fr.margins(f, h, ok)
+        fc, pm, gm = mg.margins(f, h, ok)
         info.update(crossover_hz=fc, phase_margin_deg=pm, gain_margin_db=gm)
     if "h2" in r:
-        info["td_est_over_td_mag_db"] = fr.db(r["h2"]).tolist()
-        info["td_est_over_td_phase_deg"] = fr.phase_deg(r["h2"]).tolist()
+        info["td_est_over_td_mag_db"] = mg.db(r["h2"]).tolist()
+        info["td_est_over_td_phase_deg"] = mg.phase_deg(r["h2"]).tolist()
         curves.append(("td_est / td (dB re 1)", f, r["h2"], "s-", ok))
     if response.startswith("sensor") or response in ("velocity-closed", "velocity-estimate"):
-        info["minus_3db_hz"] = fr.minus_3db_hz(f[ok], h[ok]) if ok.sum() >= 2 else None
+        info["minus_3db_hz"] = mg.minus_3db_hz(f[ok], h[ok]) if ok.sum() >= 2 else None
     info["gains"] = gains
     title = (
         f"{response}: {sc['firmware']['rdc']} RDC, bandwidth {sc['firmware']['bandwidth_hz']:g} Hz"
@@ -279,14 +282,14 @@ def tune_command(path, phase_margin, out_dir, overrides, progress=None, force=Fa
     refuse_ignored_settings(sc, "velocity-open", "tune")
     check_out_dir(out_dir, force)
     gains = build(sc).compiled.gains  # validates before measuring
-    r = fr.tune_velocity_gain(sc, phase_margin, progress=_bar(progress))
+    r = tuning.tune_velocity_gain(sc, phase_margin, progress=_bar(progress))
     keys = ("kvp", "crossover_hz", "phase_margin_deg", "measured", "analytic", "at_rest")
     res = {k: r[k] for k in keys}
     res["rdc"] = sc["firmware"]["rdc"]
     res["velocity_kvi"] = sc["firmware"]["velocity_kvi"]
     g = dict(gains)
     g["velocity_kvp"] = r["kvp"]
-    la, _, _ = fr.velocity_loop_model(sc, r["f"], g)
+    la, _, _ = lm.velocity_loop_model(sc, r["f"], g)
     with output_dir(out_dir, "tune", force) as tmp:
         write_json(os.path.join(tmp, "tune.json"), res)
         bode_plot(

@@ -6,7 +6,7 @@ control loop is off, so the observer has no current feed-forward and is the pure
 loop, third order with ``K_IIRD``).  Angles, rates and accelerations are those of the
 resolver signal, electrical (the converter's own units, as hardware data sheets state them;
 mechanical = electrical / pole pairs), speeds in rpm mechanical.  Each measurement is a few
-independent runs (``rdc.exec.pool.run_jobs`` spreads them over the cores):
+independent runs (``rdc.sim.pool.run_jobs`` spreads them over the cores):
 
 * accuracy: one mechanical turn at constant slow speed; the peak of ``P_RD - theta`` and its
   1st and 2nd electrical harmonics (least squares in the electrical angle);
@@ -41,7 +41,8 @@ from firmware_model.params import tracking_loop, tracking_poles, tracking_respon
 from firmware_model.registers import FAULT_NAMES, STATE_FIELDS, VEL_LIMIT
 from rdc import scenario as scn
 from rdc.analysis import freqresp as fr
-from rdc.exec.pool import cores, run_jobs
+from rdc.analysis import margins as mg
+from rdc.sim.pool import cores, run_jobs
 from rdc.io.output import refuse_ignored
 from rdc.scenario.schema import FIELDS
 from rdc.sim.driver import build, simulate
@@ -778,7 +779,7 @@ def analytic_bandwidth(loop):
     """-3 dB frequency [Hz] and peaking [dB] of the implemented loop (quantised gains)."""
     f = np.geomspace(0.1, 0.499 * loop.isr_hz, 8000)
     h = tracking_response(f, loop.kp, loop.ki, loop.kii, loop.isr_hz)
-    return fr.minus_3db_hz(f, h), float(np.max(fr.db(h)))
+    return mg.minus_3db_hz(f, h), float(np.max(mg.db(h)))
 
 
 def bode_freqs(loop, plan):
@@ -794,8 +795,8 @@ def bandwidth_jobs(base, loop, plan):
 def bandwidth_figures(base, loop, plan, res):
     f = np.array(sorted(k[1] for k in res if k[0] == "bode"))
     h = np.array([res[("bode", x)] for x in f])
-    f3 = fr.minus_3db_hz(f, h)
-    peak = float(np.max(fr.db(h)))
+    f3 = mg.minus_3db_hz(f, h)
+    peak = float(np.max(mg.db(h)))
     f3a, peak_a = analytic_bandwidth(loop)
     amp = fr.DEFAULT_AMPLITUDE["sensor-position"]
     how = (

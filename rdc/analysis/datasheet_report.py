@@ -10,7 +10,8 @@ import numpy as np
 from rdc import scenario as scn
 from rdc.analysis import ad2s1210
 from rdc.analysis import datasheet as ds
-from rdc.analysis import freqresp as fr
+from rdc.analysis import loop_models as lm
+from rdc.analysis import margins as mg
 from rdc.io.output import check_out_dir, output_dir, write_json
 
 PARTS = (ad2s1210.PART,)
@@ -234,15 +235,15 @@ def write_figures(dest, obj, sheets):
     ax = fig.subplots()
     for name, sh in sheets.items():
         f, h = sh.data["bode"]
-        ax.semilogx(f, fr.db(h), "o", ms=4, label=f"{name}, sine dwell")
+        ax.semilogx(f, mg.db(h), "o", ms=4, label=f"{name}, sine dwell")
         fa = np.geomspace(f[0] / 3, f[-1] * 2, 400)
         lp = sh.loop
-        ha = fr.discrete_tracking_response(fa, lp.kp, lp.ki, lp.kii, lp.isr_hz)
-        ax.semilogx(fa, fr.db(ha), "-", lw=0.8, label=f"{name}, implemented loop (analytic)")
+        ha = lm.discrete_tracking_response(fa, lp.kp, lp.ki, lp.kii, lp.isr_hz)
+        ax.semilogx(fa, mg.db(ha), "-", lw=0.8, label=f"{name}, implemented loop (analytic)")
     for part, figs in obj.get("compare", {}).items():
         bits = figs["resolution_bits"]["value"]
         fa = np.geomspace(10.0, 2e4, 400)
-        ax.semilogx(fa, fr.db(ad2s1210.response(bits, fa)), "k--", lw=0.8,
+        ax.semilogx(fa, mg.db(ad2s1210.response(bits, fa)), "k--", lw=0.8,
                     label=f"{part.upper()} {bits}-bit, Table 29 transfer function")  # fmt: skip
     ax.axhline(-3.0, color="k", lw=0.5, ls=":")
     ax.set_ylim(-20, 6)

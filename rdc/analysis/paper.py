@@ -21,6 +21,9 @@ import numpy as np
 
 from rdc import scenario as scn
 from rdc.analysis import freqresp as fr
+from rdc.analysis import loop_models as lm
+from rdc.analysis import margins as mg
+from rdc.analysis import tuning
 from rdc.io.output import check_out_dir, output_dir, write_json
 from rdc.io.plots import bode_plot, time_plot
 from rdc.sim.driver import build, simulate
@@ -128,9 +131,9 @@ def claim_c1_c2(out_dir=None):
     f = np.geomspace(10.0, 1000.0, 24)
     r = fr.measure(sc, "sensor-position", f)
     h = r["h"]
-    tau = fr.eq1_delay_s(g["kp"], g["ki"], sc["run"]["isr_hz"])
-    h1 = fr.eq1_response(f, g["kp"], g["ki"]) * np.exp(-2j * np.pi * f * tau)
-    dmag = fr.db(h) - fr.db(h1)
+    tau = lm.eq1_delay_s(g["kp"], g["ki"], sc["run"]["isr_hz"])
+    h1 = lm.eq1_response(f, g["kp"], g["ki"]) * np.exp(-2j * np.pi * f * tau)
+    dmag = mg.db(h) - mg.db(h1)
     dph = np.degrees(np.angle(h / h1))
     worst_mag, worst_ph = float(np.max(np.abs(dmag))), float(np.max(np.abs(dph)))
     # Thresholds from the issue: 1 dB and 5 degrees up to 1 kHz (the discretisation of
@@ -148,7 +151,7 @@ def claim_c1_c2(out_dir=None):
         f"(forward-Euler prediction, {tau * sc['run']['isr_hz']:.2f} ISR periods)",
         ["c1_rdc_bode.png"] if out_dir else [],
     )
-    f3 = fr.minus_3db_hz(f, h)
+    f3 = mg.minus_3db_hz(f, h)
     bw = sc["firmware"]["bandwidth_hz"]
     c2 = _result(
         "C2",
@@ -165,17 +168,17 @@ def claim_c1_c2(out_dir=None):
             f,
             [
                 ("measured through the firmware", h, "o"),
-                ("equation (1), continuous", fd, fr.eq1_response(fd, g["kp"], g["ki"]), "--"),
+                ("equation (1), continuous", fd, lm.eq1_response(fd, g["kp"], g["ki"]), "--"),
                 (
                     f"equation (1) with the {tau * 1e6:.1f} us delay",
                     fd,
-                    fr.eq1_response(fd, g["kp"], g["ki"]) * np.exp(-2j * np.pi * fd * tau),
+                    lm.eq1_response(fd, g["kp"], g["ki"]) * np.exp(-2j * np.pi * fd * tau),
                     "-",
                 ),
                 (
                     "as implemented (forward Euler)",
                     fd,
-                    fr.discrete_tracking_response(fd, g["kp"], g["ki"], 0, 16000.0),
+                    lm.discrete_tracking_response(fd, g["kp"], g["ki"], 0, 16000.0),
                     ":",
                 ),
             ],
@@ -191,7 +194,7 @@ def claim_c3(out_dir=None, phase_margin=45.0):
     freqs = np.geomspace(20.0, 2500.0, 48)
     for mode in ("traditional", "observer"):
         sc = _sc(f"firmware.rdc={mode}", *SCENARIOS["margins"])
-        res[mode] = fr.tune_velocity_gain(sc, phase_margin, freqs=freqs)
+        res[mode] = tuning.tune_velocity_gain(sc, phase_margin, freqs=freqs)
     ft = res["traditional"]["measured"]["crossover_hz"]
     fo = res["observer"]["measured"]["crossover_hz"]
     ratio = fo / ft if ft and fo else None
@@ -358,7 +361,7 @@ def claim_c7(out_dir=None):
     sc = _sc()
     f = np.geomspace(10.0, 600.0, 16)
     r = fr.measure(sc, "stiffness", f)
-    mag = fr.db(r["h2"])
+    mag = mg.db(r["h2"])
     ok = np.abs(mag) <= 3.0
     f_ok = float(f[np.argmin(ok)] if not ok.all() else f[-1])
     within_200 = bool(np.all(ok[f <= 200.0]))

@@ -1,14 +1,14 @@
 """Many scenarios in one call, on all cores: the path batches and sweeps run on.
 
 ``simulate_many(scenarios)`` splits the resolved scenarios into chunks, runs each chunk
-in a worker process (``rdc.exec.pool``: forked, so the jitted loop is compiled or loaded once
+in a worker process (``rdc.sim.pool``: forked, so the jitted loop is compiled or loaded once
 per machine, not per scenario) and returns each scenario's summary in order.  Modes are
 register values, never compile-time constants, so every scenario runs the same compiled
 loop, and each summary is bit-identical to simulating that scenario alone
 (``tests/test_many.py``).
 """
 
-from rdc.exec.pool import cores, run_jobs
+from rdc.sim.pool import cores, run_jobs
 
 
 def _chunk_summaries(start, scenarios):

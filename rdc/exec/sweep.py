@@ -31,7 +31,7 @@ from pathlib import Path
 
 from rdc import __version__
 from rdc import scenario as scn
-from rdc.exec.pool import cores, run_jobs
+from rdc.sim.pool import cores, run_jobs
 from rdc.exec.sweep_spec import MAX_SCENARIOS, SweepError, load_sweep, loads_sweep
 
 MARKER = ".rdc-emu-sweep"
