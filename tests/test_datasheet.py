@@ -8,20 +8,21 @@ import control
 import numpy as np
 import pytest
 
+from rdc import config
 from rdc import scenario as scn
-from rdc.analysis import ad2s1210
+from rdc.analysis import ad2s1210, ds_accuracy, ds_common, ds_ka, ds_noise, ds_rate, ds_steps
 from rdc.analysis import datasheet as ds
 from rdc.analysis.datasheet_report import datasheet_command, fmt
 from rdc.cli import main
 
-PLAN = ds.QUICK
+PLAN = ds_common.QUICK
 TRAD = ["firmware.rdc=traditional"]
 
 
 def _measure(overrides, jobs, figures, plan=PLAN):
-    base = ds.converter_scenario(scn.load(None, overrides))
-    loop = ds.loop_of(base)
-    res = ds.run_batch(jobs(base, loop, plan), processes=1)
+    base = ds_common.converter_scenario(scn.load(None, overrides))
+    loop = ds_common.loop_of(base)
+    res = ds_common.run_batch(jobs(base, loop, plan), processes=1)
     out = figures(base, loop, plan, res)
     return base, loop, (out[0] if isinstance(out, tuple) else out)
 
@@ -42,7 +43,7 @@ def test_ka_equals_ki_within_the_derived_error(overrides, bound):
     """Type II: Ka = a / steady lag equals the quantised K_I within the measurement's derived
     error (l1 norm of the loop's impulse response x the largest error of the measured angle,
     over the lag); the bound itself is tight enough to mean something."""
-    _, loop, figs = _measure(overrides, ds.ka_jobs, ds.ka_figures)
+    _, loop, figs = _measure(overrides, ds_ka.ka_jobs, ds_ka.ka_figures)
     ka = figs["ka_per_s2"]
     assert ka["implied"] == loop.ki
     assert 0 < ka["bound_rel"] < bound
@@ -55,7 +56,7 @@ def test_ka_equals_ki_within_the_derived_error(overrides, bound):
 def test_type3_has_no_ka_and_its_jerk_constant_is_kii():
     """The observer with K_IIRD: Ka is None (the lag decays to zero) and the jerk error
     constant a / integral(lag) equals K_IIRD within its derived error."""
-    _, loop, figs = _measure([], ds.ka_jobs, ds.ka_figures)
+    _, loop, figs = _measure([], ds_ka.ka_jobs, ds_ka.ka_figures)
     assert loop.type3
     assert figs["ka_per_s2"]["value"] is None
     assert "type III" in figs["ka_per_s2"]["conditions"]
@@ -77,9 +78,9 @@ def _settle_closed_form(loop, step_deg, band_rad):
 def test_small_step_settling_matches_the_closed_form(overrides):
     """The 1 deg step at rest settles (both bands) when the loop's closed-form step response
     does, within one ISR (the measured step is the quantised angle, not exactly 1 deg)."""
-    _, loop, figs = _measure(overrides, ds.settling_jobs, ds.settling_figures)
+    _, loop, figs = _measure(overrides, ds_steps.settling_jobs, ds_steps.settling_figures)
     got = figs["settling_1deg_ms"]["value"]
-    for name, band in zip(ds.BAND_KEYS, ds.BANDS, strict=True):
+    for name, band in zip(ds_steps.BAND_KEYS, ds_steps.BANDS, strict=True):
         want = _settle_closed_form(loop, 1.0, band) * 1e3
         assert got[name] == pytest.approx(want, abs=1e3 / loop.isr_hz), name
     # With the atan2 detector the 179 deg step is linear too.
@@ -88,20 +89,22 @@ def test_small_step_settling_matches_the_closed_form(overrides):
 
 
 def test_settling_is_none_when_noise_exceeds_the_band():
-    _, _, figs = _measure(["resolver.noise_v_rms=0.002"], ds.settling_jobs, ds.settling_figures)
+    _, _, figs = _measure(
+        ["resolver.noise_v_rms=0.002"], ds_steps.settling_jobs, ds_steps.settling_figures
+    )
     v = figs["settling_1deg_ms"]["value"]
     assert v["1_lsb16"] is None and v["0.1_deg"] is not None
     assert "noise" in figs["settling_1deg_ms"]["conditions"]
 
 
 def _rate(overrides, plan=PLAN):
-    base = ds.converter_scenario(scn.load(None, overrides))
-    loop = ds.loop_of(base)
-    first = ds.run_batch(ds.rate_jobs(base, loop, plan), processes=1)
-    lo, hi, fail, trials = ds.bisect_rate(
+    base = ds_common.converter_scenario(scn.load(None, overrides))
+    loop = ds_common.loop_of(base)
+    first = ds_common.run_batch(ds_rate.rate_jobs(base, loop, plan), processes=1)
+    lo, hi, fail, trials = ds_rate.bisect_rate(
         base, loop, plan, first[("rate", loop.isr_hz / 2)], processes=1
     )
-    return loop, ds.rate_figure(base, loop, plan, lo, hi, fail, trials)["max_tracking_rps"]
+    return loop, ds_rate.rate_figure(base, loop, plan, lo, hi, fail, trials)["max_tracking_rps"]
 
 
 @pytest.mark.parametrize("overrides", [[], TRAD])
@@ -130,11 +133,11 @@ def test_accuracy_harmonics_of_offset_and_imbalance():
     o, x = 0.035, 0.02
     ov = [f"resolver.offset_sin_v={o}", f"resolver.amplitude_imbalance={x}"]
     ov.append("resolver.excitation_hz=16000")
-    _, _, figs = _measure(ov, ds.accuracy_jobs, ds.accuracy_figures)
+    _, _, figs = _measure(ov, ds_accuracy.accuracy_jobs, ds_accuracy.accuracy_figures)
     h1 = figs["accuracy_h1_arcmin"]["value"]
     h2 = figs["accuracy_h2_arcmin"]["value"]
-    assert h1 == pytest.approx(o / r * ds.ARCMIN_PER_RAD, rel=0.03)
-    assert h2 == pytest.approx(x / 2 * ds.ARCMIN_PER_RAD, rel=0.03)
+    assert h1 == pytest.approx(o / r * config.ARCMIN_PER_RAD, rel=0.03)
+    assert h2 == pytest.approx(x / 2 * config.ARCMIN_PER_RAD, rel=0.03)
     assert figs["accuracy_arcmin"]["value"] >= max(h1, h2)
 
 
@@ -174,10 +177,10 @@ def test_ad2s1210_column_equals_its_formulas(bits):
 def test_sample_delay_is_the_correlation_centroid():
     """Four samples over half a carrier period from its zero crossing: the squared reference
     weights 0, 1/2, 1, 1/2 put the centroid half an ISR period after the first sample."""
-    base = ds.converter_scenario(scn.load(None, ["adc.samples_per_isr=4"]))
-    loop = ds.loop_of(base)
+    base = ds_common.converter_scenario(scn.load(None, ["adc.samples_per_isr=4"]))
+    loop = ds_common.loop_of(base)
     assert loop.sample_delay_s == pytest.approx(0.5 / 16000, rel=1e-3)
-    assert ds.loop_of(ds.converter_scenario(scn.load(None))).sample_delay_s == 0.0
+    assert ds_common.loop_of(ds_common.converter_scenario(scn.load(None))).sample_delay_s == 0.0
 
 
 def test_resolution_for_adc_bits():
@@ -187,8 +190,8 @@ def test_resolution_for_adc_bits():
 
 
 def test_matched_scenario_has_the_same_ka_and_zero():
-    base = ds.converter_scenario(scn.load(None))
-    loop = ds.loop_of(ds.matched_scenario(base, 12))
+    base = ds_common.converter_scenario(scn.load(None))
+    loop = ds_common.loop_of(ds.matched_scenario(base, 12))
     t1, _, ka = ad2s1210.TABLE_29[12]
     assert (loop.kii, loop.ki) == (0.0, pytest.approx(ka, rel=1e-6))
     assert loop.kp / loop.ki == pytest.approx(t1, rel=1e-6)
@@ -249,9 +252,9 @@ def test_command_writes_the_sheet(tmp_path, capsys):
 
 
 def test_noise_gives_a_spread_over_seeds():
-    plan = ds.Plan(turn_s=0.1, seeds=3, window_s=0.02)
+    plan = ds_common.Plan(turn_s=0.1, seeds=3, window_s=0.02)
     ov = ["resolver.noise_v_rms=0.01"]
-    _, _, figs = _measure(ov, ds.noise_jobs, ds.noise_figures, plan)
+    _, _, figs = _measure(ov, ds_noise.noise_jobs, ds_noise.noise_figures, plan)
     fig = figs["velocity_noise_rpm_rms"]
     assert fig["value"]["standstill"] > 0 and "spread over 3 seeds" in fig["conditions"]
     assert "6 runs" in fig["conditions"]

@@ -7,8 +7,9 @@ import time
 
 import numpy as np
 
+from rdc import config
 from rdc import scenario as scn
-from rdc.analysis import ad2s1210
+from rdc.analysis import ad2s1210, ds_common, ds_steps
 from rdc.analysis import datasheet as ds
 from rdc.analysis import loop_models as lm
 from rdc.analysis import margins as mg
@@ -37,7 +38,7 @@ def build_datasheet(sc, compare=None, match=None, plan=ds.DEFAULT_PLAN, processe
     ``compare`` of the same part."""
     _part("--compare", compare)
     _part("--match", match)
-    base = ds.converter_scenario(sc)
+    base = ds_common.converter_scenario(sc)
     part = match or compare
     bits = ad2s1210.resolution_for(base["adc"]["bits"]) if part else None
     matched = ds.matched_scenario(base, bits) if match else None  # refused before measuring
@@ -208,25 +209,25 @@ def write_figures(dest, obj, sheets):
 
     fig = new_figure(figsize=(8, 7), layout="tight")
     ax = fig.subplots(2, 1)
-    band = ds.LSB16_RAD * deg
+    band = config.LSB16_RAD * deg
     t_max = 0.0
     for name, sh in sheets.items():
         for key in ("settling_179_ms", "settling_1deg_ms"):
             t_max = max(t_max, *(v or 0.0 for v in sh.figures[key]["value"].values()))
-        for a, step in zip(ax, (ds.LARGE_STEP_DEG, ds.SMALL_STEP_DEG), strict=True):
+        for a, step in zip(ax, (config.LARGE_STEP_DEG, config.SMALL_STEP_DEG), strict=True):
             t, y, cf, y_f = sh.data["steps"][step]
-            t0 = ds.step_start_s(sh.loop)
+            t0 = ds_steps.step_start_s(sh.loop)
             m = t >= t0 - 1e-3
             tm = (t[m] - t0) * 1e3
             a.semilogy(tm, np.abs(y[m] - y_f) * deg + 1e-9, lw=0.9, label=f"{name}, measured")
             a.semilogy(tm, np.abs(cf[m] - y_f) * deg + 1e-9, "--", lw=0.9, label="closed form")
             a.set_xlim(-1.0, 1.5 * t_max + 1.0)
-    for a, step in zip(ax, (ds.LARGE_STEP_DEG, ds.SMALL_STEP_DEG), strict=True):
+    for a, step in zip(ax, (config.LARGE_STEP_DEG, config.SMALL_STEP_DEG), strict=True):
         a.axhline(band, color="k", lw=0.6)
-        a.axhline(ds.BAND_DEG, color="k", lw=0.6, ls=":")
+        a.axhline(config.BAND_DEG, color="k", lw=0.6, ls=":")
         a.set_ylim(band / 30, step * 2)
         a.set_ylabel("|P_RD - settled| [deg]")
-        a.set_title(f"{step:g} deg step (lines: 1 LSB of 16 bits, {ds.BAND_DEG:g} deg)")
+        a.set_title(f"{step:g} deg step (lines: 1 LSB of 16 bits, {config.BAND_DEG:g} deg)")
         a.legend(fontsize=7)
     ax[1].set_xlabel("time after the step [ms]")
     fig.savefig(os.path.join(dest, "steps.png"), dpi=110)
@@ -274,7 +275,7 @@ def datasheet_command(
     sc = scn.load(path, overrides)
     _part("--compare", compare)
     _part("--match", match)
-    ds.converter_scenario(sc)  # refusals before anything is measured
+    ds_common.converter_scenario(sc)  # refusals before anything is measured
     check_out_dir(out_dir, force)
     obj, sheets = build_datasheet(sc, compare, match, plan, processes)
     with output_dir(out_dir, "datasheet", force) as tmp:

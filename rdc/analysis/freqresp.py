@@ -231,4 +231,3 @@ def measure(
     if h2s:
         out["h2"] = np.array(h2s)
     return out
-

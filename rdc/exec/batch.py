@@ -15,9 +15,9 @@ import time
 from pathlib import Path
 
 from rdc import scenario as scn
-from rdc.sim.pool import run_jobs
 from rdc.exec.sweep_run import METRIC_COLUMNS, csv_cell, metric_columns
 from rdc.io.output import BATCH_MARKER, MARKER, check_out_dir, output_dir
+from rdc.sim.pool import run_jobs
 
 
 def scenario_files(paths):

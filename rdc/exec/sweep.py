@@ -31,8 +31,8 @@ from pathlib import Path
 
 from rdc import __version__
 from rdc import scenario as scn
-from rdc.sim.pool import cores, run_jobs
 from rdc.exec.sweep_spec import MAX_SCENARIOS, SweepError, load_sweep, loads_sweep
+from rdc.sim.pool import cores, run_jobs
 
 MARKER = ".rdc-emu-sweep"
 INSTALL_CLUSTER = "pip install 'rdc-emu[cluster]' (dask[distributed])"

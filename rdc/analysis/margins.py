@@ -1,0 +1,64 @@
+"""Figures of a measured frequency response: gain and phase, the -3 dB point, the
+stability margins of an open loop, and the reliable range of a checked measurement.
+
+Crossings are interpolated between the measured points, linear in the response and
+log-linear in frequency (:func:`rdc.analysis.signals.crossing`).
+"""
+
+import numpy as np
+
+from rdc.analysis.signals import crossing, first_below
+from rdc.config import BANDWIDTH_DB
+
+
+def reliable_end(ok):
+    """Index one past the reliable range: the first of two consecutive unreliable points
+    (a lone outlier is skipped over), or len(ok)."""
+    ok = np.asarray(ok, bool)
+    for i in range(1, len(ok)):
+        if not ok[i] and (i + 1 == len(ok) or not ok[i + 1]):
+            return i
+    return len(ok)
+
+
+def minus_3db_hz(f, h):
+    """First frequency where |h| falls below -3 dB (log-linear interpolation), or None."""
+    mag = db(h)
+    i = first_below(mag, BANDWIDTH_DB)
+    if i is None:
+        return None
+    return crossing(f, mag, i, BANDWIDTH_DB)[0]
+
+
+def db(h):
+    """Gain ``20 log10 |h|`` [dB] of a complex response ``h`` (array)."""
+    return 20.0 * np.log10(np.abs(h))
+
+
+def phase_deg(h):
+    """Phase of a complex response ``h`` (array) [deg], unwrapped along the array."""
+    return np.degrees(np.unwrap(np.angle(h)))
+
+
+def margins(f, h, reliable=None):
+    """Crossover frequency [Hz], phase margin [deg] and gain margin [dB] of an open loop
+    sampled at ``f`` (log-linear interpolation between samples); None where absent.
+    With ``reliable`` (mask) only the points before the first two unreliable ones in a row
+    are used (``reliable_end``)."""
+    if reliable is not None:
+        end = reliable_end(reliable)
+        f, h = np.asarray(f)[:end], np.asarray(h)[:end]
+    mag = db(h)
+    ph = phase_deg(h)
+    fc = pm = gm = None
+    idx = np.flatnonzero((mag[:-1] >= 0) & (mag[1:] < 0))
+    if idx.size:
+        i = idx[0]
+        fc, u = crossing(f, mag, i, 0.0)
+        pm = float(180.0 + ph[i] + u * (ph[i + 1] - ph[i]))
+    idx = np.flatnonzero((ph[:-1] > -180) & (ph[1:] <= -180))
+    if idx.size:
+        i = idx[0]
+        _, u = crossing(f, ph, i, -180.0)
+        gm = float(-(mag[i] + u * (mag[i + 1] - mag[i])))
+    return fc, pm, gm
