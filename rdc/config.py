@@ -96,7 +96,8 @@ ERROR_ORDERS = tuple(range(1, 11))
 # Captures (rdc.analysis.capture)
 # --------------------------------------------------------------------------------------
 
-# A capture time within this many ISR periods of a firmware sample instant is that instant.
+# A capture time within INSTANT_TOLERANCE ISR periods of a firmware sample instant is that
+# instant (float rounding of how the times were written: ~1e-16 relative).
 INSTANT_TOLERANCE = 1e-9
 # Linear interpolation of the carrier needs at least this many samples per carrier period.
 MIN_SAMPLES_PER_CARRIER = 8

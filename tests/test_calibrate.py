@@ -13,14 +13,14 @@ from hypothesis import strategies as st
 
 from rdc import scenario as scn
 from rdc.analysis.calibrate import (
-    SETTLE_S,
-    angle_error_stats,
     estimate,
     measure,
     motion_overrides,
     neutral_overrides,
 )
+from rdc.analysis.signals import angle_error_stats
 from rdc.cli import main
+from rdc.config import CAL_SETTLE_S as SETTLE_S
 
 
 def _scenario(over):
@@ -167,7 +167,6 @@ def test_carrier_phase_counts_the_rows_left_out():
 def test_angle_error_mean_is_circular():
     """A reference half an electrical turn from the resolver's zero: the error is a
     constant near +-pi plus ripple, not split across the wrap."""
-    from rdc.analysis.calibrate import angle_error_stats
 
     t = np.linspace(0, 1, 4000)
     theta = 2 * np.pi * t

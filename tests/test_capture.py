@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 
 from rdc import scenario as scn
-from rdc.analysis.capture import read_capture, run_capture, sample_instants, write_capture
+from rdc.analysis.capture import run_capture
+from rdc.analysis.capture_io import read_capture, write_capture
+from rdc.analysis.capture_resample import sample_instants
 from rdc.cli import main
 from rdc.scenario.firmware_map import compile_firmware
 from rdc.sim.adc import adc_code_to_volts, adc_lsb
@@ -211,7 +213,7 @@ def test_instants_written_another_way_are_still_the_firmware_instants(tmp_path):
 
 @pytest.mark.parametrize("n", [1000, 1234, 4001, 19999])
 def test_exactly_eight_samples_per_carrier_period_is_accepted(n):
-    from rdc.analysis.capture import _check_rate
+    from rdc.analysis.capture_resample import _check_rate
 
     cfg = compile_firmware(scn.loads("")).config
     for t in (np.arange(n) / 64000, np.arange(n) * (1 / 64000), np.linspace(0, (n - 1) / 64000, n)):

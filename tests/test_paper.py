@@ -1,26 +1,27 @@
 """The paper's claims C1-C7 as acceptance tests, measured through the firmware.
 
 Each test calls the same function as ``rdc-emu paper`` and asserts its pass
-criterion; the thresholds and their justification live beside the
-measurements in ``rdc/analysis/paper.py`` (and are restated here so a failure reads).
+criterion; the thresholds are in ``rdc/config.py`` and their justification beside the
+measurements in ``rdc/analysis/paper_claims.py`` (restated here so a failure reads).
 """
 
 import pytest
 
-from rdc.analysis import paper
+from rdc import config
+from rdc.analysis import paper_claims
 
 
 @pytest.fixture(scope="module")
 def c1_c2():
-    return paper.claim_c1_c2()
+    return paper_claims.claim_c1_c2()
 
 
 def test_c1_traditional_rdc_is_equation_1(c1_c2):
     c1 = c1_c2[0]
     # Issue thresholds: gain within 1 dB, phase within 5 deg up to 1 kHz, after the
     # documented delay (forward-Euler prediction, computed from the model).
-    assert c1["measured"]["max_gain_error_db"] <= 1.0, c1
-    assert c1["measured"]["max_phase_error_deg"] <= 5.0, c1
+    assert c1["measured"]["max_gain_error_db"] <= config.C1_MAX_GAIN_ERROR_DB, c1
+    assert c1["measured"]["max_phase_error_deg"] <= config.C1_MAX_PHASE_ERROR_DEG, c1
     # The delay is a fraction of an ISR period (the prediction is one step ahead).
     assert 0 < c1["measured"]["delay_us"] < 62.5
     assert c1["passed"]
@@ -33,10 +34,10 @@ def test_c2_default_bandwidth_is_600_hz(c1_c2):
 
 
 def test_c3_observer_allows_higher_crossover():
-    c3 = paper.claim_c3()
+    c3 = paper_claims.claim_c3()
     m = c3["measured"]
     # "clearly higher": at least 1.4x (the paper: ~200/125 = 1.6).
-    assert m["ratio"] >= 1.4, c3
+    assert m["ratio"] >= config.C3_MIN_RATIO, c3
     # both tuned loops really have (about) the requested margin
     assert abs(m["phase_margin_traditional_deg"] - 45) < 8
     assert abs(m["phase_margin_observer_deg"] - 45) < 8
@@ -44,7 +45,7 @@ def test_c3_observer_allows_higher_crossover():
 
 
 def test_c4_traditional_rings_observer_does_not():
-    c4 = paper.claim_c4()
+    c4 = paper_claims.claim_c4()
     t, o = c4["measured"]["traditional"], c4["measured"]["observer"]
     assert t["overshoot_pct"] >= 25 and t["oscillation_cycles"] >= 1.5, c4
     assert o["overshoot_pct"] <= 10 and o["oscillation_cycles"] <= 0.5, c4
@@ -54,7 +55,7 @@ def test_c4_traditional_rings_observer_does_not():
 
 
 def test_c5_kt_over_j_errors():
-    c5 = paper.claim_c5()
+    c5 = paper_claims.claim_c5()
     d = c5["measured"]["max_speed_deviation_of_step_by_kt_over_j_ratio"]
     assert max(d["0.8"], d["1.2"]) <= 0.10, c5
     assert d["3.0"] >= 0.20 and d["3.0"] >= 3 * max(d["0.8"], d["1.2"]), c5
@@ -62,7 +63,7 @@ def test_c5_kt_over_j_errors():
 
 
 def test_c6_kiird_removes_the_offset():
-    c6 = paper.claim_c6()
+    c6 = paper_claims.claim_c6()
     m = c6["measured"]
     assert abs(m["offset_without_kii_rad"] - m["offset_predicted_rad"]) <= 0.05 * abs(
         m["offset_predicted_rad"]
@@ -72,7 +73,7 @@ def test_c6_kiird_removes_the_offset():
 
 
 def test_c7_disturbance_observer_and_decoupling():
-    c7 = paper.claim_c7()
+    c7 = paper_claims.claim_c7()
     m = c7["measured"]
     assert m["max_abs_db_up_to_200hz"] <= 3.0, c7
     assert m["improvement"] >= 2.0, c7

@@ -11,6 +11,10 @@ import json
 import platform
 import time
 
+from firmware_model.runner import run_firmware
+from rdc import scenario as scn
+from rdc.sim.driver import build, simulate
+
 SECONDS = 2.0
 ROUNDS = 3
 
@@ -27,10 +31,6 @@ def _best(fn):
 
 def measure():
     """A list of ``{"name", "isr_per_s", "ns_per_isr", "realtime_factor"}``."""
-    from firmware_model.runner import run_firmware
-    from rdc import scenario as scn
-    from rdc.sim.driver import build, simulate
-
     sc = scn.load(None, [f"run.duration_s={SECONDS}"])
     isr_hz = sc["run"]["isr_hz"]
     model = build(sc)

@@ -27,14 +27,21 @@ import os
 
 import numpy as np
 
+from firmware_model.runner import run_firmware
 from rdc import scenario as scn
+from rdc.analysis.capture import settle_s, trace_from_registers
+from rdc.analysis.capture_resample import firmware_inputs, sample_offsets
+from rdc.analysis.signals import angle_error_stats, remove_mean_angle
+from rdc.config import ARCMIN_PER_RAD_STATS as ARCMIN
+from rdc.config import CAL_SETTLE_S as SETTLE_S
+from rdc.config import CAL_TURN_S as TURN_S
+from rdc.config import CAL_TURNS as TURNS
+from rdc.io.plots import new_figure
+from rdc.scenario.firmware_map import compile_firmware
 from rdc.scenario.schema import FIELDS
+from rdc.sim.driver import build, simulate
 
-ARCMIN = 180.0 / math.pi * 60.0
 COMP_KEYS = ("comp_offset_sin", "comp_offset_cos", "comp_gain_cos", "comp_quadrature_deg")
-TURN_S = 0.05  # one electrical turn per 50 ms: 20 Hz, far inside the tracking bandwidth
-TURNS = 4
-SETTLE_S = 0.02  # the tracking loop's start-up from rest, excluded from the statistics
 
 
 def _conic_params(coef):
@@ -98,8 +105,6 @@ def carrier_phase(adc_sin, adc_cos, env_sin, env_cos, cfg, isr_index=None):
     of each row (default 0, 1, ...): the carrier's phase at a row depends on it modulo
     ``isr_hz / excitation_hz``, so rows left out before must be counted (an odd number
     dropped at a ratio of 2 would turn the estimate by 180 deg)."""
-    from rdc.analysis.capture import sample_offsets
-
     n, n_s = adc_sin.shape
     if n_s < 2:
         return None
@@ -134,44 +139,6 @@ def carrier_phase(adc_sin, adc_cos, env_sin, env_cos, cfg, isr_index=None):
     return math.degrees(math.atan2(b, a))
 
 
-def remove_mean_angle(e):
-    """Angle errors [rad] with their circular mean removed, wrapped to [-pi, pi): an offset
-    of the reference (an encoder zero half a turn from the resolver's) must not split the
-    errors across the wrap, as subtracting the arithmetic mean of wrapped values would."""
-    e = np.asarray(e, float)
-    if e.size == 0:
-        return e
-    c = np.angle(np.mean(np.exp(1j * e)))
-    return (e - c + math.pi) % (2 * math.pi) - math.pi
-
-
-def angle_error_stats(trace, pole_pairs, skip_s=0.0):
-    """The electrical angle error ``pp (p_est - theta)`` (wrapped) where the reference is
-    known and ``t >= t0 + skip_s``: rms, max and the electrical harmonics 1..10 (``h1``,
-    ``h2`` separately) [arcmin] (projections on ``exp(i k pp theta)`` over the rows)."""
-    t = np.asarray(trace["t"])
-    th = np.asarray(trace["theta"])
-    ok = np.isfinite(th) & (t >= t[0] + skip_s)
-    e = remove_mean_angle(pole_pairs * (np.asarray(trace["p_est"])[ok] - th[ok]))
-    ang = pole_pairs * th[ok]
-    h = [2.0 * abs(np.mean(e * np.exp(-1j * k * ang))) * ARCMIN for k in range(1, 11)]
-    return {
-        "rms_arcmin": float(np.sqrt(np.mean(e * e)) * ARCMIN),
-        "max_arcmin": float(np.max(np.abs(e)) * ARCMIN),
-        "h1_arcmin": float(h[0]),
-        "h2_arcmin": float(h[1]),
-        "harmonics_arcmin": [float(x) for x in h],  # electrical orders 1..10
-        "rows": int(ok.sum()),
-    }
-
-
-def settle_s(trace):
-    """The start of a capture left out of the statistics: the tracking loop's start-up
-    (``SETTLE_S``), at most a quarter of the capture."""
-    t = np.asarray(trace["t"])
-    return min(SETTLE_S, 0.25 * (t[-1] - t[0])) if t.size else 0.0
-
-
 def neutral_overrides():
     """Compensation off (the fit needs the raw envelopes)."""
     return [("firmware", k, FIELDS["firmware"][k].default) for k in COMP_KEYS]
@@ -195,8 +162,6 @@ def motion_overrides(sc):
 
 
 def _simulate(sc):
-    from rdc.sim.driver import build, simulate
-
     model = build(sc)
     res = simulate(model, record_regs=True, record_inputs=True)
     ins = res.extra["inputs"]
@@ -208,10 +173,6 @@ def measure(sc, capture=None):
     capture ``(cap, sc)``; ``(compiled, trace, regs, adc_sin, adc_cos, skip_s)``."""
     if capture is None:
         return (*_simulate(sc), SETTLE_S)
-    from firmware_model.runner import run_firmware
-    from rdc.analysis.capture import firmware_inputs, trace_from_registers
-    from rdc.scenario.firmware_map import compile_firmware
-
     compiled = compile_firmware(sc)
     adc_sin, adc_cos, t_first, theta = firmware_inputs(capture, sc, compiled)
     n = t_first.size
@@ -277,8 +238,6 @@ def _toml(settings):
 
 
 def _figure(path, before, after, stats):
-    from rdc.io.plots import new_figure
-
     fig = new_figure(figsize=(11, 5))
     ax = fig.subplots(1, 2)
     for (reg, _tr, _), label in ((before, "before"), (after, "after")):
@@ -311,11 +270,11 @@ def calibrate_command(
     base = scn.load(path, overrides)
     cap = None
     if capture is not None:
-        from rdc.analysis.capture import parse_map, read_capture
+        from rdc.analysis.capture_io import parse_map, read_capture
 
         cap = read_capture(capture, parse_map(mapping), scale)
         sc = scn.load(path, [*overrides, *neutral_overrides()])
-        from rdc.analysis.capture import refuse_input_inside
+        from rdc.analysis.capture_io import refuse_input_inside
 
         refuse_input_inside(capture, out_dir)
     else:

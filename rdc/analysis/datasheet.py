@@ -36,6 +36,7 @@ A figure that cannot be measured meaningfully is ``None`` with the reason in its
 from dataclasses import dataclass
 
 from rdc import scenario as scn
+from rdc.analysis.ad2s1210 import TABLE_29
 from rdc.analysis.ds_accuracy import accuracy_figures, accuracy_jobs, resolution
 from rdc.analysis.ds_bandwidth import bandwidth_figures, bandwidth_jobs
 from rdc.analysis.ds_common import Loop, Plan, loop_of, run_batch
@@ -115,8 +116,6 @@ def matched_scenario(base, bits):
     and ``K_P = Ka t1`` make ``(K_P s + K_I) / s^2 = Ka (1 + s t1) / s^2``; the lag pole
     ``1 / t2`` has no counterpart in a PI + integrator (and the observer's K_IIRD would make
     it type III, another shape)."""
-    from rdc.analysis.ad2s1210 import TABLE_29
-
     t1, _, ka = TABLE_29[bits]
     try:
         return scn.derive(base, {"firmware": dict(rdc="traditional", kp=ka * t1, ki=ka, kii=None)})

@@ -14,6 +14,7 @@ from rdc.analysis import datasheet as ds
 from rdc.analysis import loop_models as lm
 from rdc.analysis import margins as mg
 from rdc.io.output import check_out_dir, output_dir, write_json
+from rdc.io.plots import new_figure
 
 PARTS = (ad2s1210.PART,)
 FIGURES = ("accuracy.png", "ramp.png", "steps.png", "bandwidth.png")
@@ -178,8 +179,6 @@ def markdown(obj):
 
 
 def write_figures(dest, obj, sheets):
-    from rdc.io.plots import new_figure
-
     deg = 180.0 / math.pi
 
     fig = new_figure(figsize=(8, 4), layout="tight")

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import lfilter
 
-from firmware_model.params import tracking_loop, tracking_poles
+from firmware_model.params import sample_offset, tracking_loop, tracking_poles
 from firmware_model.registers import VEL_LIMIT
 from rdc import scenario as scn
 from rdc.analysis import freqresp as fr
@@ -136,8 +136,6 @@ def sample_delay_s(base, compiled):
     """When the converter measures, after the first ADC sample of an ISR [s]: one sample, at
     it; several (synchronous correlation), at their centroid weighted by the square of the
     demodulation reference (the correlation weights each sample by the carrier)."""
-    from firmware_model.params import sample_offset
-
     n = base["adc"]["samples_per_isr"]
     if n == 1:
         return 0.0

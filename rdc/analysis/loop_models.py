@@ -12,7 +12,7 @@ from firmware_model.params import tracking_response
 def eq1_response(f, kp, ki, kii=0.0):
     """Equation (1) (``kii = 0``) or the observer's third-order form at ``f`` [Hz],
     built with python-control from the (quantised) gains."""
-    import control
+    import control  # python-control (heavy: scipy.signal, slycot): only the models need it
 
     if kii:
         sys = control.tf([kp, ki, kii], [1.0, kp, ki, kii])
@@ -77,7 +77,7 @@ def velocity_loop_model(sc, f, gains):
     forward difference alone for the observer (its feed-forward makes ``V_O`` follow the
     current without the RDC lag).
     """
-    import control
+    import control  # python-control (heavy: scipy.signal, slycot): only the models need it
 
     pl, fw = sc["plant"], sc["firmware"]
     isr = sc["run"]["isr_hz"]

@@ -2,7 +2,8 @@
 
 import math
 
-RPM = 30.0 / math.pi
+from rdc.config import RPM_PER_RAD_S as RPM
+
 # Points per plotted line at most: a min and a max per pixel column of the 990-pixel-wide
 # PNG (the axes are narrower).  Drawing 30 s of trace whole (480,000 points a line) took
 # 4.9 s; decimated, 0.4 s, most of it matplotlib's floor for this figure.

@@ -1,0 +1,231 @@
+"""Capture files: reading, writing and the example captures of ``rdc-emu capture``.
+
+A capture holds the SIN and COS outputs [V] over time [s], optionally the excitation [V]
+and a reference angle (encoder: mechanical angle [rad]).  Formats (by file extension):
+
+* CSV: a header row names the columns (default names ``t``, ``sin``, ``cos``,
+  ``excitation``, ``angle``; ``--map sin=NAME,...`` renames);
+* NumPy ``.npz``: arrays of those names;
+* WAV (PCM 8/16/24/32 bit): 2-4 channels in the order sin, cos, excitation, angle; time
+  from the sample rate; the signals are the normalised samples (-1..1) times ``--scale``,
+  the angle channel is ``pi`` times the normalised sample (a wrapped angle).
+
+``--scale V_PER_UNIT`` multiplies the SIN, COS and excitation values (CSV, NPZ, WAV).
+"""
+
+import io
+import math
+import os
+import wave
+
+import numpy as np
+
+from rdc.analysis.signals import wrap
+from rdc.io.output import check_out_dir, output_dir
+from rdc.scenario import ScenarioError
+from rdc.scenario.schema import FIELDS
+
+COLUMNS = ("t", "sin", "cos", "excitation", "angle")
+
+
+REQUIRED = ("t", "sin", "cos")
+
+
+WAV_CHANNELS = ("sin", "cos", "excitation", "angle")
+
+
+def bad_capture(path, reason):
+    """The ScenarioError of a capture file ``path`` that is not valid, for ``reason``."""
+    return ScenarioError("capture", str(path), "a valid capture", reason)
+
+
+class Capture(dict):
+    """The columns of a capture (``t``, ``sin``, ``cos``, ...) and the file they came from
+    (``path``), so that later checks name it."""
+
+    def __init__(self, columns, path="capture"):
+        super().__init__(columns)
+        self.path = path
+
+
+def capture_path(cap):
+    """The file a capture came from (``"capture"`` if it has none), for messages."""
+    return getattr(cap, "path", "capture")
+
+
+def parse_map(text):
+    """``"sin=A,cos=B"`` -> ``{"sin": "A", "cos": "B"}`` (capture column -> file name)."""
+    out = {}
+    for item in filter(None, (text or "").split(",")):
+        name, sep, col = item.partition("=")
+        name = name.strip()
+        if not sep or name not in COLUMNS or not col.strip():
+            raise ScenarioError(
+                "--map", text, f"NAME=COLUMN pairs, NAME one of {', '.join(COLUMNS)}"
+            )
+        out[name] = col.strip()
+    return out
+
+
+def _read_csv(path):
+    # utf-8-sig: a byte-order mark (spreadsheet and scope exports) is not part of the name
+    with open(path, encoding="utf-8-sig") as f:
+        header = [h.strip() for h in f.readline().strip().split(",")]
+        body = f.read()
+    if not body.strip():
+        raise bad_capture(path, "has a header but no data rows")
+    try:
+        data = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2)
+    except ValueError as e:
+        raise bad_capture(path, f"has a row that is not numbers ({e})") from None
+    if data.shape[1] != len(header):
+        raise bad_capture(path, f"has {data.shape[1]} columns but a header of {len(header)} names")
+    return {h: data[:, i] for i, h in enumerate(header)}
+
+
+def _read_wav(path, scale):
+    with wave.open(str(path), "rb") as w:
+        nch, width, rate, n = w.getnchannels(), w.getsampwidth(), w.getframerate(), w.getnframes()
+        raw = w.readframes(n)
+    if not 2 <= nch <= 4:
+        raise bad_capture(
+            path, f"has {nch} channels; a WAV capture has 2-4 (sin, cos, excitation, angle)"
+        )
+    if width == 3:
+        b = np.frombuffer(raw, np.uint8).reshape(-1, 3)
+        x = (
+            b[:, 0].astype(np.int32)
+            | b[:, 1].astype(np.int32) << 8
+            | b[:, 2].astype(np.int32) << 16
+        )
+        x = np.where(x >= 2**23, x - 2**24, x) / 2.0**23
+    elif width == 1:
+        x = (np.frombuffer(raw, np.uint8).astype(float) - 128.0) / 128.0
+    else:
+        x = np.frombuffer(raw, {2: "<i2", 4: "<i4"}[width]).astype(float) / 2.0 ** (8 * width - 1)
+    x = x.reshape(-1, nch)
+    out = {"t": np.arange(x.shape[0]) / float(rate)}
+    for i, name in enumerate(WAV_CHANNELS[:nch]):
+        out[name] = x[:, i] * (math.pi if name == "angle" else 1.0)
+    return out, True
+
+
+def read_capture(path, mapping=None, scale=1.0):
+    """The capture's columns as float64 arrays: ``t``, ``sin``, ``cos`` and, when present,
+    ``excitation``, ``angle``.  ScenarioError ``capture`` naming the problem: unknown
+    format, missing column, different lengths, NaN or infinite values, time not strictly
+    increasing, fewer than 2 samples."""
+    mapping = dict(mapping or {})
+    if not (isinstance(scale, int | float) and math.isfinite(scale) and scale > 0):
+        raise ScenarioError("--scale", scale, "a finite number > 0 [V per unit]")
+    ext = os.path.splitext(str(path))[1].lower()
+    if not os.path.isfile(path):
+        raise bad_capture(path, "is not a readable file")
+    try:
+        if ext == ".csv":
+            cols, scaled = _read_csv(path), False
+        elif ext == ".npz":
+            with np.load(path) as z:
+                cols, scaled = {k: np.asarray(z[k], float).ravel() for k in z.files}, False
+        elif ext == ".wav":
+            cols, scaled = _read_wav(path, scale)
+            mapping = {}
+        else:
+            raise bad_capture(path, "has an unknown format; use .csv, .npz or .wav")
+    except (OSError, EOFError, wave.Error, KeyError) as e:
+        raise bad_capture(path, f"cannot be read ({e})") from None
+    out = {}
+    for name in COLUMNS:
+        col = mapping.get(name, name)
+        if col in cols:
+            out[name] = np.asarray(cols[col], float)
+        elif name in REQUIRED:
+            have = ", ".join(sorted(cols)) or "none"
+            raise bad_capture(path, f"has no column {col!r} ({name}); columns: {have} (see --map)")
+    n = out["t"].size
+    for name, a in out.items():
+        if a.size != n:
+            raise bad_capture(path, f"column {name} has {a.size} values, t has {n}")
+        if not np.all(np.isfinite(a)):
+            i = int(np.nonzero(~np.isfinite(a))[0][0])
+            raise bad_capture(path, f"column {name} has a NaN or infinite value at row {i}")
+    if n < 2:
+        raise bad_capture(path, f"has {n} samples; at least 2 are needed")
+    dt = np.diff(out["t"])
+    if not np.all(dt > 0):
+        i = int(np.nonzero(dt <= 0)[0][0])
+        raise bad_capture(path, f"time is not strictly increasing at row {i + 1}")
+    for name in ("sin", "cos", "excitation"):
+        if name in out and (scale != 1.0 or scaled):
+            out[name] = out[name] * scale
+    return Capture(out, path=str(path))
+
+
+def example_capture(n_isr=1600, rate_hz=1.0e6, speed_rpm=600.0):
+    """A small synthetic capture (default scenario's resolver and carrier, constant speed):
+    the columns of :func:`read_capture`."""
+    rs = FIELDS["resolver"]
+    exc_v = rs["excitation_v"].default
+    t = np.arange(int(n_isr / FIELDS["run"]["isr_hz"].default * rate_hz)) / rate_hz
+    w = 2 * math.pi * rs["excitation_hz"].default
+    theta = speed_rpm / 60.0 * 2 * math.pi * t
+    amp = rs["ratio"].default * exc_v * np.sin(w * t)
+    return {
+        "t": t,
+        "sin": amp * np.sin(theta),
+        "cos": amp * np.cos(theta),
+        "excitation": exc_v * np.sin(w * t),
+        "angle": wrap(theta),
+    }
+
+
+def write_capture(path, cap, wav_full_scale_v=8.0):
+    """Write a capture as CSV, NPZ or WAV (16-bit PCM; signals divided by
+    ``wav_full_scale_v``, the angle by pi; read it back with ``--scale wav_full_scale_v``)."""
+    ext = os.path.splitext(str(path))[1].lower()
+    names = [c for c in COLUMNS if c in cap]
+    if ext == ".csv":
+        data = np.column_stack([cap[c] for c in names])
+        np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
+    elif ext == ".npz":
+        np.savez(path, **{c: cap[c] for c in names})
+    elif ext == ".wav":
+        chans = [c for c in WAV_CHANNELS if c in cap]
+        x = np.column_stack(
+            [cap[c] / (math.pi if c == "angle" else wav_full_scale_v) for c in chans]
+        )
+        pcm = np.clip(np.round(x * 32768), -32768, 32767).astype("<i2")
+        rate = round(1.0 / (cap["t"][1] - cap["t"][0]))
+        with wave.open(str(path), "wb") as w:
+            w.setnchannels(len(chans))
+            w.setsampwidth(2)
+            w.setframerate(rate)
+            w.writeframes(pcm.tobytes())
+    else:
+        raise ValueError(f"write_capture: unknown format {ext!r}")
+
+
+def refuse_input_inside(path, out_dir):
+    """The output set replaces ``out_dir`` whole: an input file inside it would be deleted
+    (exit 2 before anything runs)."""
+    d = os.path.realpath(out_dir)
+    f = os.path.realpath(path)
+    if f.startswith(d.rstrip(os.sep) + os.sep):
+        raise ScenarioError(
+            "--out",
+            str(out_dir),
+            f"a directory that does not hold the input {path} (the output replaces it whole)",
+        )
+
+
+def write_examples(out_dir, force=False):
+    """``rdc-emu capture --write-example DIR``: ``example.csv``, ``example.npz`` and
+    ``example.wav`` (read with ``--scale 8``) of :func:`example_capture`."""
+    check_out_dir(out_dir, force)
+    cap = example_capture()
+    with output_dir(out_dir, "capture-examples", force) as tmp:
+        for ext in ("csv", "npz", "wav"):
+            write_capture(os.path.join(tmp, f"example.{ext}"), cap)
+    print(f"rdc-emu capture -> {out_dir}/  example.csv, example.npz, example.wav (--scale 8)")
+    print(f"  try: rdc-emu capture {out_dir}/example.csv --out out/capture")
+    return 0
