@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from rdc import scenario
+from rdc.analysis.signals import rms
 from rdc.io.summary import summarize
 from rdc.sim import driver as S
-from rdc.sim.metrics import rms, step_metrics
+from rdc.sim.metrics import step_metrics
 
 STEP_KEYS = ("rise_time_s", "overshoot_pct", "settling_time_s", "oscillation_cycles")
 

@@ -2,9 +2,9 @@
 
 The summary's metrics come from ``accumulate``, called by the jitted loop for every ISR
 whatever is recorded (``run.decimate``, ``run.record``), so they are the same for every
-recording and cost no memory.  ``step_metrics`` and ``rms`` compute the same figures
-from a full-rate trace: the documented definition, and the oracle the accumulator is
-tested against (``tests/test_metrics.py``).
+recording and cost no memory.  ``step_metrics`` and ``rdc.analysis.signals.rms`` compute
+the same figures from a full-rate trace: the documented definition, and the oracle the
+accumulator is tested against (``tests/test_metrics.py``).
 """
 
 import math
@@ -171,8 +171,3 @@ def step_metrics(t, y, target, start_s, band=0.02, ring_band=0.05):
     crossings = int(np.count_nonzero(s[1:] != s[:-1]))
     out["oscillation_cycles"] = max(0, crossings - 1) / 2.0
     return out
-
-
-def rms(x):
-    x = np.asarray(x, float)
-    return float(math.sqrt(np.mean(x * x))) if x.size else 0.0
