@@ -178,9 +178,30 @@ def markdown(obj):
 # --------------------------------------------------------------------------------------
 
 
-def write_figures(dest, obj, sheets):
-    deg = 180.0 / math.pi
+_DEG = 180.0 / math.pi  # deg per rad, for the plots
 
+
+def write_figures(dest, obj, sheets):
+    """The figures of a data sheet in ``dest``: accuracy.png, ramp.png, steps.png and
+    bandwidth.png.
+
+    Parameters
+    ----------
+    dest : str
+        Directory written into.
+    obj : dict
+        The data sheet (:func:`build_datasheet`).
+    sheets : dict
+        ``{column name: rdc.analysis.datasheet.Sheet}``.
+    """
+    _accuracy_figure(dest, sheets)
+    _ramp_figure(dest, sheets)
+    _steps_figure(dest, sheets)
+    _bandwidth_figure(dest, obj, sheets)
+
+
+def _accuracy_figure(dest, sheets):
+    """Draw the accuracy over the turn (accuracy.png)."""
     fig = new_figure(figsize=(8, 4), layout="tight")
     ax = fig.subplots()
     for name, sh in sheets.items():
@@ -192,23 +213,29 @@ def write_figures(dest, obj, sheets):
     ax.legend(fontsize=8)
     fig.savefig(os.path.join(dest, "accuracy.png"), dpi=110)
 
+
+def _ramp_figure(dest, sheets):
+    """Draw the lag under the Ka ramp (ramp.png)."""
     fig = new_figure(figsize=(8, 4), layout="tight")
     ax = fig.subplots()
     for name, sh in sheets.items():
         curves, a_e = sh.data["ramp"]
         t, lag = curves[0]
-        ax.plot(t * 1e3, lag * deg, lw=0.8, label=f"{name} ({a_e / (2 * math.pi):.4g} rps^2)")
+        ax.plot(t * 1e3, lag * _DEG, lw=0.8, label=f"{name} ({a_e / (2 * math.pi):.4g} rps^2)")
         if not sh.loop.type3:
-            ax.axhline(a_e / sh.loop.ki * deg, ls="--", lw=0.8, color="k")
+            ax.axhline(a_e / sh.loop.ki * _DEG, ls="--", lw=0.8, color="k")
     ax.set_xlabel("time [ms]")
     ax.set_ylabel("lag theta - P_RD [deg]")
     ax.set_title("lag under a constant-acceleration ramp (dashed: a / K_I)")
     ax.legend(fontsize=8)
     fig.savefig(os.path.join(dest, "ramp.png"), dpi=110)
 
+
+def _steps_figure(dest, sheets):
+    """Draw the settling after the steps (steps.png)."""
     fig = new_figure(figsize=(8, 7), layout="tight")
     ax = fig.subplots(2, 1)
-    band = config.LSB16_RAD * deg
+    band = config.LSB16_RAD * _DEG
     t_max = 0.0
     for name, sh in sheets.items():
         for key in ("settling_179_ms", "settling_1deg_ms"):
@@ -218,8 +245,8 @@ def write_figures(dest, obj, sheets):
             t0 = ds_steps.step_start_s(sh.loop)
             m = t >= t0 - 1e-3
             tm = (t[m] - t0) * 1e3
-            a.semilogy(tm, np.abs(y[m] - y_f) * deg + 1e-9, lw=0.9, label=f"{name}, measured")
-            a.semilogy(tm, np.abs(cf[m] - y_f) * deg + 1e-9, "--", lw=0.9, label="closed form")
+            a.semilogy(tm, np.abs(y[m] - y_f) * _DEG + 1e-9, lw=0.9, label=f"{name}, measured")
+            a.semilogy(tm, np.abs(cf[m] - y_f) * _DEG + 1e-9, "--", lw=0.9, label="closed form")
             a.set_xlim(-1.0, 1.5 * t_max + 1.0)
     for a, step in zip(ax, (config.LARGE_STEP_DEG, config.SMALL_STEP_DEG), strict=True):
         a.axhline(band, color="k", lw=0.6)
@@ -231,6 +258,9 @@ def write_figures(dest, obj, sheets):
     ax[1].set_xlabel("time after the step [ms]")
     fig.savefig(os.path.join(dest, "steps.png"), dpi=110)
 
+
+def _bandwidth_figure(dest, obj, sheets):
+    """Draw the position response (bandwidth.png)."""
     fig = new_figure(figsize=(8, 4.5), layout="tight")
     ax = fig.subplots()
     for name, sh in sheets.items():

@@ -36,6 +36,22 @@ def resolution(base):
 
 
 def accuracy_jobs(base, loop, plan):
+    """The runs of the accuracy: one slow turn per seed.
+
+    Parameters
+    ----------
+    base : dict
+        The converter scenario (:func:`rdc.analysis.ds_common.converter_scenario`).
+    loop : rdc.analysis.ds_common.Loop
+        Its loop.
+    plan : rdc.analysis.ds_common.Plan
+        Lengths and counts of the measurements.
+
+    Returns
+    -------
+    list of tuple
+        Jobs ``(key, "motion" | "dwell", args)`` for :func:`rdc.analysis.ds_common.run_batch`.
+    """
     rpm = 60.0 / plan.turn_s
     motion = {"kind": "constant", "speed_rpm": rpm}
     dur = loop.settle_s + plan.turn_s
@@ -71,6 +87,20 @@ def resolver_errors(base):
 
 
 def accuracy_figures(base, loop, plan, res):
+    """``accuracy_arcmin`` and its 1st and 2nd harmonics (``accuracy_h1_arcmin``,
+    ``accuracy_h2_arcmin``) [arcmin]; and the error curves.
+
+    Parameters
+    ----------
+    base : dict
+        The converter scenario (:func:`rdc.analysis.ds_common.converter_scenario`).
+    loop : rdc.analysis.ds_common.Loop
+        Its loop.
+    plan : rdc.analysis.ds_common.Plan
+        Lengths and counts of the measurements.
+    res : dict
+        ``{key: result}`` of :func:`rdc.analysis.ds_common.run_batch` (these jobs' and others).
+    """
     keys = sorted(k for k in res if k[0] == "acc")
     peaks, h1s, h2s, curves = [], [], [], []
     for k in keys:

@@ -17,16 +17,56 @@ def analytic_bandwidth(loop):
 
 
 def bode_freqs(loop, plan):
+    """The dwell frequencies [Hz]: log spaced from a fifth to 2.5 times the analytic
+    -3 dB frequency (at most 0.45 isr_hz).
+
+    Parameters
+    ----------
+    loop : rdc.analysis.ds_common.Loop
+        The converter's loop.
+    plan : rdc.analysis.ds_common.Plan
+        ``bode_points`` frequencies.
+    """
     f3, _ = analytic_bandwidth(loop)
     f3 = f3 or 0.2 * loop.isr_hz  # (a loop that never falls to -3 dB below Nyquist)
     return np.geomspace(f3 / 5.0, min(2.5 * f3, 0.45 * loop.isr_hz), plan.bode_points)
 
 
 def bandwidth_jobs(base, loop, plan):
+    """The sine dwells of the bandwidth, one per :func:`bode_freqs` frequency.
+
+    Parameters
+    ----------
+    base : dict
+        The converter scenario (:func:`rdc.analysis.ds_common.converter_scenario`).
+    loop : rdc.analysis.ds_common.Loop
+        Its loop.
+    plan : rdc.analysis.ds_common.Plan
+        Lengths and counts of the measurements.
+
+    Returns
+    -------
+    list of tuple
+        Jobs ``(key, "motion" | "dwell", args)`` for :func:`rdc.analysis.ds_common.run_batch`.
+    """
     return [(("bode", float(f)), "dwell", (base, float(f))) for f in bode_freqs(loop, plan)]
 
 
 def bandwidth_figures(base, loop, plan, res):
+    """``bandwidth_hz`` [Hz] and ``peaking_db`` [dB] of the dwells, with the analytic
+    figures; and the measured response ``(f, h)``.
+
+    Parameters
+    ----------
+    base : dict
+        The converter scenario (:func:`rdc.analysis.ds_common.converter_scenario`).
+    loop : rdc.analysis.ds_common.Loop
+        Its loop.
+    plan : rdc.analysis.ds_common.Plan
+        Lengths and counts of the measurements.
+    res : dict
+        ``{key: result}`` of :func:`rdc.analysis.ds_common.run_batch` (these jobs' and others).
+    """
     f = np.array(sorted(k[1] for k in res if k[0] == "bode"))
     h = np.array([res[("bode", x)] for x in f])
     f3 = mg.minus_3db_hz(f, h)

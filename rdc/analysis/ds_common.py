@@ -216,6 +216,17 @@ def seeds_of(base, plan):
 
 
 def conditions(base, runs, extra=""):
+    """The conditions text of a figure: ``extra``, then the noise, ADC, ISR rate and runs.
+
+    Parameters
+    ----------
+    base : dict
+        The converter scenario.
+    runs : int >= 0
+        Runs behind the figure.
+    extra : str
+        What was measured how.
+    """
     adc, rs = base["adc"], base["resolver"]
     return (
         f"{extra}; noise {rs['noise_v_rms']:g} V rms, {adc['bits']}-bit ADC, "
@@ -234,6 +245,16 @@ def instant_note(loop):
 
 
 def spread_note(values, fmt=".3g"):
+    """`` (spread over N seeds lo..hi)`` of the values that are not None, or ``""``
+    for fewer than two.
+
+    Parameters
+    ----------
+    values : sequence of float or None
+        Per-seed values [the figure's unit].
+    fmt : str
+        Format of lo and hi.
+    """
     v = [x for x in values if x is not None]
     if len(v) < 2:
         return ""
@@ -241,4 +262,15 @@ def spread_note(values, fmt=".3g"):
 
 
 def entry(value, conditions, **extra):
+    """One figure: ``{"value", "conditions", **extra}``.
+
+    Parameters
+    ----------
+    value : float, dict or None
+        The figure [its unit] (None: not measurable, why in ``conditions``).
+    conditions : str
+        How it was measured.
+    **extra
+        Further keys (closed form, bounds, analytic values).
+    """
     return {"value": value, "conditions": conditions, **extra}

@@ -10,6 +10,23 @@ NOISE_SPEEDS = (("standstill", 0.0), ("1000_rpm", NOISE_SPEED_RPM))
 
 
 def noise_jobs(base, loop, plan):
+    """The constant-speed runs of the velocity noise (standstill and NOISE_SPEED_RPM),
+    one per seed.
+
+    Parameters
+    ----------
+    base : dict
+        The converter scenario (:func:`rdc.analysis.ds_common.converter_scenario`).
+    loop : rdc.analysis.ds_common.Loop
+        Its loop.
+    plan : rdc.analysis.ds_common.Plan
+        Lengths and counts of the measurements.
+
+    Returns
+    -------
+    list of tuple
+        Jobs ``(key, "motion" | "dwell", args)`` for :func:`rdc.analysis.ds_common.run_batch`.
+    """
     dur = loop.settle_s + plan.window_s
     return [
         (("vnoise", name, s), "motion", (base, {"kind": "constant", "speed_rpm": rpm}, dur, s))
@@ -19,6 +36,20 @@ def noise_jobs(base, loop, plan):
 
 
 def noise_figures(base, loop, plan, res):
+    """``velocity_noise_rpm_rms``: rms of ``V_O - omega`` [rpm, mechanical] at each
+    speed, the mean over the seeds.
+
+    Parameters
+    ----------
+    base : dict
+        The converter scenario (:func:`rdc.analysis.ds_common.converter_scenario`).
+    loop : rdc.analysis.ds_common.Loop
+        Its loop.
+    plan : rdc.analysis.ds_common.Plan
+        Lengths and counts of the measurements.
+    res : dict
+        ``{key: result}`` of :func:`rdc.analysis.ds_common.run_batch` (these jobs' and others).
+    """
     value, spreads, n = {}, [], 0
     for name, rpm in NOISE_SPEEDS:
         vals = []

@@ -19,6 +19,22 @@ def rate_trial(base, loop, plan, rps):
 
 
 def rate_jobs(base, loop, plan):
+    """The first trial of the maximum tracking rate: at the aliasing limit isr_hz / 2.
+
+    Parameters
+    ----------
+    base : dict
+        The converter scenario (:func:`rdc.analysis.ds_common.converter_scenario`).
+    loop : rdc.analysis.ds_common.Loop
+        Its loop.
+    plan : rdc.analysis.ds_common.Plan
+        Lengths and counts of the measurements.
+
+    Returns
+    -------
+    list of tuple
+        Jobs ``(key, "motion" | "dwell", args)`` for :func:`rdc.analysis.ds_common.run_batch`.
+    """
     return [rate_trial(base, loop, plan, loop.isr_hz / 2)]
 
 
@@ -45,6 +61,24 @@ def bisect_rate(base, loop, plan, first, processes=None):
 
 
 def rate_figure(base, loop, plan, lo, hi, fail, trials):
+    """``max_tracking_rps`` [rps, electrical] from the bisection, with the limit that
+    binds.
+
+    Parameters
+    ----------
+    base : dict
+        The converter scenario (:func:`rdc.analysis.ds_common.converter_scenario`).
+    loop : rdc.analysis.ds_common.Loop
+        Its loop.
+    plan : rdc.analysis.ds_common.Plan
+        Lengths and counts of the measurements.
+    lo, hi : float or None
+        Highest passing and lowest failing trial speed [rps].
+    fail : dict or None
+        The run at ``hi``.
+    trials : dict
+        ``{rps: run}`` of every trial.
+    """
     a_rps2 = ramp_acceleration(loop) / (2 * math.pi)
     v_lim = loop.vel_limit_rps
     alias = loop.isr_hz / 2

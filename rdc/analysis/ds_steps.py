@@ -32,6 +32,22 @@ def step_duration(loop, step_deg):
 
 
 def settling_jobs(base, loop, plan):
+    """The step runs (179 deg and 1 deg, electrical), one per seed and size.
+
+    Parameters
+    ----------
+    base : dict
+        The converter scenario (:func:`rdc.analysis.ds_common.converter_scenario`).
+    loop : rdc.analysis.ds_common.Loop
+        Its loop.
+    plan : rdc.analysis.ds_common.Plan
+        Lengths and counts of the measurements.
+
+    Returns
+    -------
+    list of tuple
+        Jobs ``(key, "motion" | "dwell", args)`` for :func:`rdc.analysis.ds_common.run_batch`.
+    """
     jobs = []
     t0 = step_start_s(loop)
     for deg in (LARGE_STEP_DEG, SMALL_STEP_DEG):
