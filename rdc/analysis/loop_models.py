@@ -11,7 +11,24 @@ from firmware_model.params import tracking_response
 
 def eq1_response(f, kp, ki, kii=0.0):
     """Equation (1) (``kii = 0``) or the observer's third-order form at ``f`` [Hz],
-    built with python-control from the (quantised) gains."""
+    built with python-control from the (quantised) gains.
+
+    Parameters
+    ----------
+    f : array of float >= 0
+        [Hz]
+    kp : float > 0
+        K_P [1/s].
+    ki : float > 0
+        K_I [1/s^2].
+    kii : float >= 0
+        K_IIRD [1/s^3] (0: equation (1)).
+
+    Returns
+    -------
+    array of complex
+        ``P_RD / theta`` at ``f``.
+    """
     import control  # python-control (heavy: scipy.signal, slycot): only the models need it
 
     if kii:
@@ -23,7 +40,21 @@ def eq1_response(f, kp, ki, kii=0.0):
 
 def discrete_tracking_response(f, kp, ki, kii, isr_hz):
     """The firmware's tracking loop as implemented (forward Euler at the ISR rate):
-    ``P_RD / P_RES`` at ``f`` [Hz]; the one model, ``params.tracking_response``."""
+    ``P_RD / P_RES`` at ``f`` [Hz]; the one model, ``params.tracking_response``.
+
+    Parameters
+    ----------
+    f : array of float >= 0
+        [Hz]
+    kp, ki, kii : float
+        Quantised gains K_P [1/s], K_I [1/s^2], K_IIRD [1/s^3] (0 for the traditional RDC).
+    isr_hz : float > 0
+        ISR rate [Hz].
+
+    Returns
+    -------
+    array of complex
+    """
     return tracking_response(f, kp, ki, kii, isr_hz)
 
 
@@ -35,6 +66,22 @@ def eq1_delay_s(kp, ki, isr_hz, f_max=1000.0):
     equation (1) this shows, to first order, as a pure delay.  It is the
     least-squares delay between the two phase curves over 10 Hz..f_max, computed
     from the model (not fitted to measurements).
+
+    Parameters
+    ----------
+    kp : float > 0
+        K_P [1/s].
+    ki : float > 0
+        K_I [1/s^2].
+    isr_hz : float > 0
+        ISR rate [Hz].
+    f_max : float > 10
+        Top of the fitted range [Hz].
+
+    Returns
+    -------
+    float
+        The delay [s].
     """
     f = np.geomspace(10.0, f_max, 200)
     d = np.unwrap(np.angle(discrete_tracking_response(f, kp, ki, 0.0, isr_hz)))
@@ -51,6 +98,21 @@ def velocity_estimate_model(sc, f, gains, in_operation):
     times the tracking loop ``P_RD / P_RES``.  In operation (``in_operation``) the observer's
     feed-forward carries the current, so its tracking lag drops out and only the forward
     difference remains; under prescribed motion (no current) it is the third-order form.
+
+    Parameters
+    ----------
+    sc : dict
+        Resolved scenario.
+    f : array of float > 0
+        [Hz]
+    gains : dict
+        Quantised gains (``build(sc).compiled.gains``).
+    in_operation : bool
+        Closed loop with current (True) or prescribed motion (False).
+
+    Returns
+    -------
+    array of complex
     """
     f = np.asarray(f, float)
     isr = sc["run"]["isr_hz"]
@@ -76,6 +138,20 @@ def velocity_loop_model(sc, f, gains):
     ``V_O`` from ``P_RD`` times the implemented tracking loop for the traditional RDC, the
     forward difference alone for the observer (its feed-forward makes ``V_O`` follow the
     current without the RDC lag).
+
+    Parameters
+    ----------
+    sc : dict
+        Resolved scenario.
+    f : array of float > 0
+        [Hz]
+    gains : dict
+        Quantised gains (``build(sc).compiled.gains``).
+
+    Returns
+    -------
+    (loop, closed, tau) : (array of complex, array of complex, float)
+        ``L``, ``omega / v_cmd`` and the delay ``tau`` [s].
     """
     import control  # python-control (heavy: scipy.signal, slycot): only the models need it
 

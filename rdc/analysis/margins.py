@@ -13,7 +13,17 @@ from rdc.config import BANDWIDTH_DB
 
 def reliable_end(ok):
     """Index one past the reliable range: the first of two consecutive unreliable points
-    (a lone outlier is skipped over), or len(ok)."""
+    (a lone outlier is skipped over), or len(ok).
+
+    Parameters
+    ----------
+    ok : array of bool
+        Reliability of each measured point (``measure(..., check=True)["reliable"]``).
+
+    Returns
+    -------
+    int
+    """
     ok = np.asarray(ok, bool)
     for i in range(1, len(ok)):
         if not ok[i] and (i + 1 == len(ok) or not ok[i + 1]):
@@ -22,7 +32,21 @@ def reliable_end(ok):
 
 
 def minus_3db_hz(f, h):
-    """First frequency where |h| falls below -3 dB (log-linear interpolation), or None."""
+    """First frequency where |h| falls below -3 dB (``BANDWIDTH_DB``), log-linear
+    interpolation (:func:`rdc.analysis.signals.crossing`), or None.
+
+    Parameters
+    ----------
+    f : array of float > 0
+        Frequencies, increasing [Hz].
+    h : array of complex
+        The response at ``f``.
+
+    Returns
+    -------
+    float or None
+        [Hz]; None when no point is below -3 dB or the first one is.
+    """
     mag = db(h)
     i = first_below(mag, BANDWIDTH_DB)
     if i is None:
@@ -31,12 +55,34 @@ def minus_3db_hz(f, h):
 
 
 def db(h):
-    """Gain ``20 log10 |h|`` [dB] of a complex response ``h`` (array)."""
+    """Gain ``20 log10 |h|`` of a response.
+
+    Parameters
+    ----------
+    h : array of complex
+        The response.
+
+    Returns
+    -------
+    array of float
+        [dB]
+    """
     return 20.0 * np.log10(np.abs(h))
 
 
 def phase_deg(h):
-    """Phase of a complex response ``h`` (array) [deg], unwrapped along the array."""
+    """Phase of a response, unwrapped along the array.
+
+    Parameters
+    ----------
+    h : array of complex
+        The response.
+
+    Returns
+    -------
+    array of float
+        [deg]
+    """
     return np.degrees(np.unwrap(np.angle(h)))
 
 
@@ -44,7 +90,23 @@ def margins(f, h, reliable=None):
     """Crossover frequency [Hz], phase margin [deg] and gain margin [dB] of an open loop
     sampled at ``f`` (log-linear interpolation between samples); None where absent.
     With ``reliable`` (mask) only the points before the first two unreliable ones in a row
-    are used (``reliable_end``)."""
+    are used (``reliable_end``).
+
+    Parameters
+    ----------
+    f : array of float > 0
+        Frequencies, increasing [Hz].
+    h : array of complex
+        The open loop at ``f``.
+    reliable : array of bool or None
+        Reliability of each point.
+
+    Returns
+    -------
+    (fc, pm, gm) : float or None each
+        Crossover [Hz] (first fall through 0 dB), phase margin there [deg], gain margin
+        at the first fall through -180 deg [dB].
+    """
     if reliable is not None:
         end = reliable_end(reliable)
         f, h = np.asarray(f)[:end], np.asarray(h)[:end]
