@@ -145,6 +145,17 @@ def table(obj):
 
 
 def markdown(obj):
+    """datasheet.md of a data sheet: the table, then each figure's conditions.
+
+    Parameters
+    ----------
+    obj : dict
+        The data sheet (:func:`build_datasheet`).
+
+    Returns
+    -------
+    str
+    """
     cols = columns(obj)
     out = [
         f"# Datasheet: {obj['title']}",

@@ -22,6 +22,23 @@ from rdc.io.output import check_out_dir, output_dir, write_json
 
 
 def run_paper(out_dir, stream=sys.stderr, force=False):
+    """``rdc-emu paper``: measure every claim, write paper.json, report.md and the figures
+    into ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : str
+        The output directory (replaced whole, :func:`rdc.io.output.output_dir`).
+    stream : file or None
+        Progress lines (None: quiet).
+    force : bool
+        Replace an ``out_dir`` that is not an earlier output.
+
+    Returns
+    -------
+    int
+        Exit code: 0 when every claim passes, 1 otherwise.
+    """
     check_out_dir(out_dir, force)
     results = []
     t0 = time.perf_counter()
@@ -64,6 +81,19 @@ def _fmt(v):
 
 
 def report_markdown(results, wall):
+    """report.md of the claims' results.
+
+    Parameters
+    ----------
+    results : list of dict
+        The claims' results (:mod:`rdc.analysis.paper_claims`).
+    wall : float >= 0
+        Run time [s].
+
+    Returns
+    -------
+    str
+    """
     out = [
         "# Observer-based resolver conversion, reproduced",
         "",
