@@ -126,7 +126,7 @@ def test_calibrate_command_apply_and_overlay(tmp_path, capsys):
 def test_calibrate_from_a_capture(tmp_path):
     """``calibrate --capture``: the example capture with a quadrature error written into
     it is calibrated from the file alone (excitation channel for the carrier origin)."""
-    from rdc.analysis.capture import example_capture, write_capture
+    from rdc.analysis.capture_io import example_capture, write_capture
 
     cap = example_capture(n_isr=3200)
     q = math.radians(4.0)
