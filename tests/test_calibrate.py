@@ -13,14 +13,14 @@ from hypothesis import strategies as st
 
 from rdc import scenario as scn
 from rdc.analysis.calibrate import (
-    SETTLE_S,
-    angle_error_stats,
     estimate,
     measure,
     motion_overrides,
     neutral_overrides,
 )
+from rdc.analysis.signals import angle_error_stats
 from rdc.cli import main
+from rdc.config import CAL_SETTLE_S as SETTLE_S
 
 
 def _scenario(over):
@@ -126,7 +126,7 @@ def test_calibrate_command_apply_and_overlay(tmp_path, capsys):
 def test_calibrate_from_a_capture(tmp_path):
     """``calibrate --capture``: the example capture with a quadrature error written into
     it is calibrated from the file alone (excitation channel for the carrier origin)."""
-    from rdc.analysis.capture import example_capture, write_capture
+    from rdc.analysis.capture_io import example_capture, write_capture
 
     cap = example_capture(n_isr=3200)
     q = math.radians(4.0)
@@ -167,7 +167,6 @@ def test_carrier_phase_counts_the_rows_left_out():
 def test_angle_error_mean_is_circular():
     """A reference half an electrical turn from the resolver's zero: the error is a
     constant near +-pi plus ripple, not split across the wrap."""
-    from rdc.analysis.calibrate import angle_error_stats
 
     t = np.linspace(0, 1, 4000)
     theta = 2 * np.pi * t

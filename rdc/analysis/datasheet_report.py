@@ -7,11 +7,14 @@ import time
 
 import numpy as np
 
+from rdc import config
 from rdc import scenario as scn
-from rdc.analysis import ad2s1210
+from rdc.analysis import ad2s1210, ds_common, ds_steps
 from rdc.analysis import datasheet as ds
-from rdc.analysis import freqresp as fr
+from rdc.analysis import loop_models as lm
+from rdc.analysis import margins as mg
 from rdc.io.output import check_out_dir, output_dir, write_json
+from rdc.io.plots import new_figure
 
 PARTS = (ad2s1210.PART,)
 FIGURES = ("accuracy.png", "ramp.png", "steps.png", "bandwidth.png")
@@ -36,7 +39,7 @@ def build_datasheet(sc, compare=None, match=None, plan=ds.DEFAULT_PLAN, processe
     ``compare`` of the same part."""
     _part("--compare", compare)
     _part("--match", match)
-    base = ds.converter_scenario(sc)
+    base = ds_common.converter_scenario(sc)
     part = match or compare
     bits = ad2s1210.resolution_for(base["adc"]["bits"]) if part else None
     matched = ds.matched_scenario(base, bits) if match else None  # refused before measuring
@@ -142,6 +145,17 @@ def table(obj):
 
 
 def markdown(obj):
+    """datasheet.md of a data sheet: the table, then each figure's conditions.
+
+    Parameters
+    ----------
+    obj : dict
+        The data sheet (:func:`build_datasheet`).
+
+    Returns
+    -------
+    str
+    """
     cols = columns(obj)
     out = [
         f"# Datasheet: {obj['title']}",
@@ -175,11 +189,30 @@ def markdown(obj):
 # --------------------------------------------------------------------------------------
 
 
+_DEG = 180.0 / math.pi  # deg per rad, for the plots
+
+
 def write_figures(dest, obj, sheets):
-    from rdc.io.plots import new_figure
+    """The figures of a data sheet in ``dest``: accuracy.png, ramp.png, steps.png and
+    bandwidth.png.
 
-    deg = 180.0 / math.pi
+    Parameters
+    ----------
+    dest : str
+        Directory written into.
+    obj : dict
+        The data sheet (:func:`build_datasheet`).
+    sheets : dict
+        ``{column name: rdc.analysis.datasheet.Sheet}``.
+    """
+    _accuracy_figure(dest, sheets)
+    _ramp_figure(dest, sheets)
+    _steps_figure(dest, sheets)
+    _bandwidth_figure(dest, obj, sheets)
 
+
+def _accuracy_figure(dest, sheets):
+    """Draw the accuracy over the turn (accuracy.png)."""
     fig = new_figure(figsize=(8, 4), layout="tight")
     ax = fig.subplots()
     for name, sh in sheets.items():
@@ -191,58 +224,67 @@ def write_figures(dest, obj, sheets):
     ax.legend(fontsize=8)
     fig.savefig(os.path.join(dest, "accuracy.png"), dpi=110)
 
+
+def _ramp_figure(dest, sheets):
+    """Draw the lag under the Ka ramp (ramp.png)."""
     fig = new_figure(figsize=(8, 4), layout="tight")
     ax = fig.subplots()
     for name, sh in sheets.items():
         curves, a_e = sh.data["ramp"]
         t, lag = curves[0]
-        ax.plot(t * 1e3, lag * deg, lw=0.8, label=f"{name} ({a_e / (2 * math.pi):.4g} rps^2)")
+        ax.plot(t * 1e3, lag * _DEG, lw=0.8, label=f"{name} ({a_e / (2 * math.pi):.4g} rps^2)")
         if not sh.loop.type3:
-            ax.axhline(a_e / sh.loop.ki * deg, ls="--", lw=0.8, color="k")
+            ax.axhline(a_e / sh.loop.ki * _DEG, ls="--", lw=0.8, color="k")
     ax.set_xlabel("time [ms]")
     ax.set_ylabel("lag theta - P_RD [deg]")
     ax.set_title("lag under a constant-acceleration ramp (dashed: a / K_I)")
     ax.legend(fontsize=8)
     fig.savefig(os.path.join(dest, "ramp.png"), dpi=110)
 
+
+def _steps_figure(dest, sheets):
+    """Draw the settling after the steps (steps.png)."""
     fig = new_figure(figsize=(8, 7), layout="tight")
     ax = fig.subplots(2, 1)
-    band = ds.LSB16_RAD * deg
+    band = config.LSB16_RAD * _DEG
     t_max = 0.0
     for name, sh in sheets.items():
         for key in ("settling_179_ms", "settling_1deg_ms"):
             t_max = max(t_max, *(v or 0.0 for v in sh.figures[key]["value"].values()))
-        for a, step in zip(ax, (ds.LARGE_STEP_DEG, ds.SMALL_STEP_DEG), strict=True):
+        for a, step in zip(ax, (config.LARGE_STEP_DEG, config.SMALL_STEP_DEG), strict=True):
             t, y, cf, y_f = sh.data["steps"][step]
-            t0 = ds.step_start_s(sh.loop)
+            t0 = ds_steps.step_start_s(sh.loop)
             m = t >= t0 - 1e-3
             tm = (t[m] - t0) * 1e3
-            a.semilogy(tm, np.abs(y[m] - y_f) * deg + 1e-9, lw=0.9, label=f"{name}, measured")
-            a.semilogy(tm, np.abs(cf[m] - y_f) * deg + 1e-9, "--", lw=0.9, label="closed form")
+            a.semilogy(tm, np.abs(y[m] - y_f) * _DEG + 1e-9, lw=0.9, label=f"{name}, measured")
+            a.semilogy(tm, np.abs(cf[m] - y_f) * _DEG + 1e-9, "--", lw=0.9, label="closed form")
             a.set_xlim(-1.0, 1.5 * t_max + 1.0)
-    for a, step in zip(ax, (ds.LARGE_STEP_DEG, ds.SMALL_STEP_DEG), strict=True):
+    for a, step in zip(ax, (config.LARGE_STEP_DEG, config.SMALL_STEP_DEG), strict=True):
         a.axhline(band, color="k", lw=0.6)
-        a.axhline(ds.BAND_DEG, color="k", lw=0.6, ls=":")
+        a.axhline(config.BAND_DEG, color="k", lw=0.6, ls=":")
         a.set_ylim(band / 30, step * 2)
         a.set_ylabel("|P_RD - settled| [deg]")
-        a.set_title(f"{step:g} deg step (lines: 1 LSB of 16 bits, {ds.BAND_DEG:g} deg)")
+        a.set_title(f"{step:g} deg step (lines: 1 LSB of 16 bits, {config.BAND_DEG:g} deg)")
         a.legend(fontsize=7)
     ax[1].set_xlabel("time after the step [ms]")
     fig.savefig(os.path.join(dest, "steps.png"), dpi=110)
 
+
+def _bandwidth_figure(dest, obj, sheets):
+    """Draw the position response (bandwidth.png)."""
     fig = new_figure(figsize=(8, 4.5), layout="tight")
     ax = fig.subplots()
     for name, sh in sheets.items():
         f, h = sh.data["bode"]
-        ax.semilogx(f, fr.db(h), "o", ms=4, label=f"{name}, sine dwell")
+        ax.semilogx(f, mg.db(h), "o", ms=4, label=f"{name}, sine dwell")
         fa = np.geomspace(f[0] / 3, f[-1] * 2, 400)
         lp = sh.loop
-        ha = fr.discrete_tracking_response(fa, lp.kp, lp.ki, lp.kii, lp.isr_hz)
-        ax.semilogx(fa, fr.db(ha), "-", lw=0.8, label=f"{name}, implemented loop (analytic)")
+        ha = lm.discrete_tracking_response(fa, lp.kp, lp.ki, lp.kii, lp.isr_hz)
+        ax.semilogx(fa, mg.db(ha), "-", lw=0.8, label=f"{name}, implemented loop (analytic)")
     for part, figs in obj.get("compare", {}).items():
         bits = figs["resolution_bits"]["value"]
         fa = np.geomspace(10.0, 2e4, 400)
-        ax.semilogx(fa, fr.db(ad2s1210.response(bits, fa)), "k--", lw=0.8,
+        ax.semilogx(fa, mg.db(ad2s1210.response(bits, fa)), "k--", lw=0.8,
                     label=f"{part.upper()} {bits}-bit, Table 29 transfer function")  # fmt: skip
     ax.axhline(-3.0, color="k", lw=0.5, ls=":")
     ax.set_ylim(-20, 6)
@@ -273,7 +315,7 @@ def datasheet_command(
     sc = scn.load(path, overrides)
     _part("--compare", compare)
     _part("--match", match)
-    ds.converter_scenario(sc)  # refusals before anything is measured
+    ds_common.converter_scenario(sc)  # refusals before anything is measured
     check_out_dir(out_dir, force)
     obj, sheets = build_datasheet(sc, compare, match, plan, processes)
     with output_dir(out_dir, "datasheet", force) as tmp:
