@@ -9,7 +9,8 @@ import os
 from rdc import scenario
 from rdc.sil.build import prepare
 from rdc.sil.header import example_source
-from rdc.sim.driver import build, simulate
+from rdc.sil.loop import simulate
+from rdc.sim.driver import build
 
 N_SECONDS = 1.0
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

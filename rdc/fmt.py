@@ -58,3 +58,35 @@ def type_name(v):
     if isinstance(v, list):
         return "an array"
     return f"a {type(v).__name__}"
+
+
+def fmt_metric(v, unit=""):
+    """A figure of a printed summary table: ``-`` for None, floats to 4 significant
+    digits, then ``unit`` (e.g. ``" s"``)."""
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.4g}{unit}"
+    return f"{v}{unit}"
+
+
+def csv_cell(v):
+    """A value as a CSV cell: empty for None, floats by ``repr`` (they read back exactly),
+    ``true``/``false`` for bools."""
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return repr(v) if isinstance(v, float) else str(v)
+
+
+def finite_or_none(o):
+    """``o`` with every non-finite float, in nested dicts, lists and tuples too, replaced
+    by None (JSON has no inf or NaN); tuples become lists."""
+    if isinstance(o, dict):
+        return {k: finite_or_none(v) for k, v in o.items()}
+    if isinstance(o, list | tuple):
+        return [finite_or_none(v) for v in o]
+    if isinstance(o, float) and not math.isfinite(o):
+        return None
+    return o

@@ -487,7 +487,7 @@ def test_carrier_table_is_the_carrier_at_the_sample_instants():
     """The loop tabulates the carrier per sample instant (period isr_hz / excitation_hz
     ISRs); it equals the carrier evaluated at the true instant up to the rounding of
     2 pi f t in the direct evaluation (ulp of 2 pi 8 kHz * 60 s ~ 5e-10 rad)."""
-    from rdc.sim.driver import _carrier_table
+    from rdc.sim.model import _carrier_table
     from rdc.sim.resolver import carrier
 
     model = build(

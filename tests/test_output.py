@@ -58,14 +58,15 @@ def test_name_clash_is_part_of_the_old_set(tmp_path, capsys):
     assert _temporaries(tmp_path) == []
 
 
-def test_an_earlier_set_without_marker_is_replaced(tmp_path):
-    """Sets written before the marker existed hold only names rdc-emu writes."""
+def test_a_set_without_marker_is_refused(tmp_path, capsys):
+    """Only the marker makes a directory an rdc-emu set, whatever names it holds."""
     out = tmp_path / "out"
     out.mkdir()
     for name in ("summary.json", "trace.npz", "plot.png"):
         (out / name).write_text("old")
-    assert main(["run", "--out", str(out), *SHORT, "--set", "run.record=false"]) == 0
-    assert sorted(os.listdir(out)) == [".rdc-emu", "summary.json"]
+    assert main(["run", "--out", str(out), *SHORT, "--set", "run.record=false"]) == 2
+    assert "--out" in _err_line(capsys)
+    assert sorted(os.listdir(out)) == ["plot.png", "summary.json", "trace.npz"]
 
 
 @pytest.mark.parametrize("which", ["empty", "dot", "cwd", "parent_of_cwd", "root", "home"])
@@ -142,17 +143,16 @@ def test_stale_temporaries_of_dead_processes_are_removed(tmp_path):
     dead = tmp_path / f".rdc-tmp-{_dead_pid()}-abc"
     dead_old = tmp_path / f".rdc-old-{_dead_pid()}-abc"
     alive = tmp_path / f".rdc-tmp-{os.getppid()}-abc"  # a live process's: kept
-    legacy = tmp_path / ".vectors-tmp-abc"  # an old version's, no pid: kept until a day old
-    ancient = tmp_path / ".vectors-tmp-old"
+    ancient = tmp_path / f".rdc-tmp-{os.getppid()}-old"  # a live process's, a day old
     foreign = tmp_path / ".rdc-tmpfoo"  # not our pattern: never touched
-    for d in (dead, dead_old, alive, legacy, ancient, foreign):
+    for d in (dead, dead_old, alive, ancient, foreign):
         d.mkdir()
         (d / "trace.npz").write_text("x")
     day_ago = time.time() - output.STALE_AGE_S - 60
     os.utime(ancient, (day_ago, day_ago))
     assert main(["run", "--out", str(tmp_path / "out"), *SHORT]) == 0
     left = sorted(os.listdir(tmp_path))
-    assert left == sorted(["out", alive.name, legacy.name, foreign.name])
+    assert left == sorted(["out", alive.name, foreign.name])
 
 
 def _start_run(out, *extra):

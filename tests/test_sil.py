@@ -20,7 +20,8 @@ from rdc.sil import FirmwareCrash
 from rdc.sil import kernel as kn
 from rdc.sil.build import HEADER, INCLUDE_DIR, prepare
 from rdc.sil.header import example_source
-from rdc.sim.driver import build, simulate
+from rdc.sil.loop import simulate
+from rdc.sim.driver import build
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ATAN2F = os.path.join(ROOT, "examples", "sil", "atan2f_isr.c")

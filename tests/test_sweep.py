@@ -276,11 +276,11 @@ def test_a_diverging_scenario_is_a_row_with_a_fault(tmp_path):
 
 
 def test_resuming_under_other_code_is_refused(inline, tmp_path, monkeypatch):
-    import rdc.exec.sweep as S
+    import rdc.exec.sweep_store as ST
 
     sw, _ = inline
     run_sweep(sw, tmp_path / "o", processes=1)
-    monkeypatch.setattr(S, "code_hash", lambda: "0000000000000000")
+    monkeypatch.setattr(ST, "code_hash", lambda: "0000000000000000")
     with pytest.raises(SweepError) as e:
         run_sweep(sw, tmp_path / "o", processes=1)
     assert "other code" in str(e.value)

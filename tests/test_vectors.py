@@ -18,6 +18,7 @@ from firmware_model import ctwin
 from firmware_model import params as P
 from firmware_model.registers import STATE_DTYPE, new_state
 from firmware_model.runner import run_firmware
+from rdc.errors import ScenarioError
 from rdc.io.vectors import read_vectors, write_vectors
 
 # One configuration per mode combination that matters to the C code paths.
@@ -215,11 +216,11 @@ def test_atomic_write_and_replace(tmp_path):
     foreign = tmp_path / "mine"
     foreign.mkdir()
     (foreign / "notes.txt").write_text("keep me")
-    with pytest.raises(FileExistsError, match="not a vector set"):
+    with pytest.raises(ScenarioError, match="--out"):
         write_vectors(foreign, compiled, *inputs, trace)
     assert (foreign / "notes.txt").read_text() == "keep me"
     (tmp_path / "file").write_text("x")
-    with pytest.raises(FileExistsError):
+    with pytest.raises(ScenarioError, match="--out"):
         write_vectors(tmp_path / "file", compiled, *inputs, trace)
     # An empty directory is fine.
     (tmp_path / "empty").mkdir()

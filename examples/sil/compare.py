@@ -11,7 +11,8 @@ import sys
 from rdc.io.plots import new_figure
 from rdc.scenario import loads
 from rdc.sil.build import prepare
-from rdc.sim.driver import build, simulate
+from rdc.sil.loop import simulate
+from rdc.sim.driver import build
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RPM = 30.0 / math.pi

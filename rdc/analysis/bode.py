@@ -8,7 +8,7 @@ import numpy as np
 
 from rdc import scenario as scn
 from rdc.analysis import freqresp as fr
-from rdc.io.output import check_out_dir, output_dir, refuse_ignored, write_json
+from rdc.io.output import IGNORED_KEYS, check_out_dir, output_dir, refuse_ignored, write_json
 from rdc.io.plots import bode_plot
 from rdc.scenario.schema import FIELDS
 from rdc.sim.driver import build
@@ -120,7 +120,7 @@ def check_estimate(f, isr_hz, yes):
 
 
 # Keys every measurement sets itself (a value given for them would be ignored).
-_RUN_IGNORED = ("run.duration_s", "run.decimate", "run.record")
+_RUN_IGNORED = IGNORED_KEYS["bode"]
 _WHY = "bode and tune set each dwell's length and record every ISR themselves"
 
 

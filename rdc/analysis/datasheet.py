@@ -42,7 +42,7 @@ from firmware_model.registers import FAULT_NAMES, STATE_FIELDS, VEL_LIMIT
 from rdc import scenario as scn
 from rdc.analysis import freqresp as fr
 from rdc.exec.pool import cores, run_jobs
-from rdc.io.output import refuse_ignored
+from rdc.io.output import IGNORED_KEYS, refuse_ignored
 from rdc.scenario.schema import FIELDS
 from rdc.sim.driver import build, simulate
 
@@ -90,7 +90,7 @@ QUICK = Plan(turn_s=0.25, seeds=2, bode_points=7, rate_tol=0.02, hold_s=0.01, wi
 # The converter under test and its loop
 # --------------------------------------------------------------------------------------
 
-_IGNORED_RUN = ("run.duration_s", "run.decimate", "run.record")
+_IGNORED_RUN = IGNORED_KEYS["datasheet"]
 
 
 def converter_scenario(sc):

@@ -30,7 +30,8 @@ import numpy as np
 
 from firmware_model.params import tracking_response
 from rdc import scenario as scn
-from rdc.sim.driver import build, simulate
+from rdc.sil.loop import simulate
+from rdc.sim.driver import build
 
 RESPONSES = (
     "sensor-position",

@@ -32,7 +32,6 @@ def run_command(
 
 
 def _run_c(path, out_dir, overrides, reference, force, firmware_c, cflags):
-    from rdc.io.report_c import print_table_c
     from rdc.sil.build import prepare
 
     files, timeout_s = firmware_c
@@ -48,5 +47,5 @@ def _run_c(path, out_dir, overrides, reference, force, firmware_c, cflags):
     model, result, summary = simulate_scenario(sc, False, path, firmware)
     with output_dir(out_dir, "run", force) as tmp:
         write_run(tmp, model, result, summary)
-    print_table_c(summary, out_dir)
+    print_table(summary, out_dir)
     return 0

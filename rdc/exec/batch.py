@@ -16,8 +16,10 @@ from pathlib import Path
 
 from rdc import scenario as scn
 from rdc.exec.pool import run_jobs
-from rdc.exec.sweep_run import METRIC_COLUMNS, csv_cell, metric_columns
+from rdc.exec.sweep_run import METRIC_COLUMNS, metric_columns
+from rdc.fmt import csv_cell
 from rdc.io.output import BATCH_MARKER, MARKER, check_out_dir, output_dir
+from rdc.io.summary import simulate_scenario, write_run
 
 
 def scenario_files(paths):
@@ -35,8 +37,6 @@ def scenario_files(paths):
 
 
 def _run_one(path, sc, dest, reference):
-    from rdc.io.summary import simulate_scenario, write_run
-
     t0 = time.perf_counter()
     os.makedirs(dest)
     model, result, summary = simulate_scenario(sc, reference, path)

@@ -1,4 +1,7 @@
-"""Many scenarios in one call, on all cores: the path batches and sweeps run on.
+"""Many scenarios in one call, on all cores, for scripts and benchmarks
+(``benches/bench_batch.py``); batches (``rdc.exec.batch``) and sweeps (``rdc.exec.sweep``)
+write files per scenario or per batch and call the process pool (``rdc.exec.pool``)
+themselves.
 
 ``simulate_many(scenarios)`` splits the resolved scenarios into chunks, runs each chunk
 in a worker process (``rdc.exec.pool``: forked, so the jitted loop is compiled or loaded once
@@ -9,11 +12,10 @@ loop, and each summary is bit-identical to simulating that scenario alone
 """
 
 from rdc.exec.pool import cores, run_jobs
+from rdc.exec.sweep_run import run_scenario
 
 
 def _chunk_summaries(start, scenarios):
-    from rdc.exec.sweep_run import run_scenario
-
     return [run_scenario(sc) for sc in scenarios]
 
 

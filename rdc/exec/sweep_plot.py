@@ -16,7 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
+from rdc import scenario as scn
+from rdc.exec.sweep_run import selected_columns
 from rdc.exec.sweep_spec import SweepError
+from rdc.exec.sweep_store import read_results, sweep_from_dir
+from rdc.io.plots import new_figure
 
 AGGREGATIONS = ("mean", "max", "p95")
 
@@ -38,8 +42,6 @@ def _numeric(values):
 
 def _parse_where(where, sweep, table):
     """``["AXIS=VALUE", ...]`` -> ``{axis: value}`` with VALUE matched to the axis's values."""
-    from rdc import scenario as scn
-
     out = {}
     axes = {a.key: a for a in sweep.axes}
     for item in where or ():
@@ -107,8 +109,6 @@ def plot_results(sweep, table, metric, x=None, y=None, where=(), agg="mean", pat
     ``bins``, a heat map of the ``agg`` per bin); against a grid ``y``, one colour and one
     binned ``agg`` line per value of ``y``.
     """
-    from rdc.io.plots import new_figure
-
     axes = {a.key: a for a in sweep.axes}
     numeric = [c for c in table.column_names if c not in ("index", "faults", "run.seed")]
     numeric = [c for c in numeric if c not in axes]
@@ -235,8 +235,6 @@ def _tick(v):
 
 def default_figure(out, sweep, table):
     """``DIR/sweep.png``: the first selected metric over the first one or two axes."""
-    from rdc.exec.sweep_run import selected_columns
-
     metric = next((c for c in selected_columns(sweep.metrics) if c != "faults"), None)
     grid = [a.key for a in sweep.axes if not a.random and len(a.values) > 1]
     rnd = [a.key for a in sweep.axes if a.random]
@@ -255,8 +253,6 @@ def default_figure(out, sweep, table):
 
 def plot_command(out, metric, x=None, y=None, where=(), agg="mean", png=None, bins=None):
     """CLI: ``rdc-emu plot DIR --metric M [--x AXIS] [--y AXIS] [--where AXIS=VALUE ...]``."""
-    from rdc.exec.sweep import read_results, sweep_from_dir
-
     sweep = sweep_from_dir(out)
     table = read_results(out)
     if png is not None:

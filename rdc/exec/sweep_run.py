@@ -12,7 +12,8 @@ import time
 import numpy as np
 
 from rdc.io.summary import summarize
-from rdc.sim.driver import build, simulate
+from rdc.sil.loop import simulate
+from rdc.sim.driver import build
 
 # The plant's trace columns: a row whose simulation left them non-finite diverged.
 PLANT_COLUMNS = ("t", "theta", "omega", "alpha", "td", "iq", "iq_cmd")
@@ -31,16 +32,6 @@ METRIC_COLUMNS = (
 #: Names a sweep file's ``metrics`` may list: every column, and ``saturation`` (all
 #: ``sat_*`` columns).
 METRIC_NAMES = (*METRIC_COLUMNS, "saturation")
-
-
-def csv_cell(v):
-    """A value as a CSV cell: empty for None, floats by ``repr`` (they read back exactly),
-    ``true``/``false`` for bools."""
-    if v is None:
-        return ""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    return repr(v) if isinstance(v, float) else str(v)
 
 
 def metric_columns(metrics):
@@ -72,12 +63,7 @@ def run_scenario(sc, firmware=None):
     ``firmware``: a C ISR (``rdc.sil.build.FirmwareC``) in place of the model."""
     model = build(sc)
     result = simulate(model, record_regs=False, firmware=firmware)
-    if firmware is not None:
-        from rdc.io.report_c import summarize_c
-
-        summary = summarize_c(result)
-    else:
-        summary = summarize(result)
+    summary = summarize(result)
     # the kept rows of the plant's columns (all, or a bounded subsample): did the run stay
     # finite?  (A C firmware without estimates leaves p_est/v_est NaN by design.)
     summary["finite"] = bool(

@@ -11,11 +11,11 @@ renamed to ``DIR``, the old one deleted; on any failure the old ``DIR`` is put b
 therefore never leaves a half-written or mixed set.
 
 Every output directory carries a marker file ``.rdc-emu`` (the command's name).  So that a
-user's own directory is never deleted, an existing non-empty ``DIR`` without the marker (and
-not an earlier rdc-emu set, recognised by holding only names rdc-emu writes) is refused with
-exit 2 unless ``--force`` is given.  Refused as well, whatever ``--force``: an empty ``--out``
-(it would mean the current directory), the current directory, ``/``, the home directory or
-any directory containing one of them, and an existing path that is not a directory.
+user's own directory is never deleted, an existing non-empty ``DIR`` without the marker is
+refused with exit 2 unless ``--force`` is given.  Refused as well, whatever ``--force``: an
+empty ``--out`` (it would mean the current directory), the current directory, ``/``, the home
+directory or any directory containing one of them, and an existing path that is not a
+directory.
 
 Temporaries are named ``.rdc-tmp-<pid>-*`` (new set) and ``.rdc-old-<pid>-*`` (old set during
 the swap).  SIGINT and SIGTERM raise :class:`Interrupted` (``signals_raise``), so the same
@@ -33,41 +33,17 @@ import tempfile
 import threading
 import time
 from contextlib import contextmanager
+from pathlib import Path
 
-from rdc.errors import Interrupted
+import numpy as np
+
+from rdc.errors import Interrupted, ScenarioError
+from rdc.scenario import SCHEMA
 
 MARKER = ".rdc-emu"
 TMP_PREFIX = ".rdc-tmp-"
 OLD_PREFIX = ".rdc-old-"
-# Temporaries of older versions (no pid in the name): removed once older than STALE_AGE_S.
-LEGACY_PREFIXES = (".vectors-tmp-", ".vectors-old-")
 STALE_AGE_S = 24 * 3600
-# Every name an rdc-emu command writes into its output directory: a directory holding only
-# these (and no marker) is an output set of an earlier version, replaced without --force.
-KNOWN_NAMES = frozenset(
-    {
-        MARKER,
-        "trace.npz",
-        "summary.json",
-        "plot.png",
-        "bode.csv",
-        "bode.json",
-        "bode.png",
-        "tune.json",
-        "tune.png",
-        "paper.json",
-        "report.md",
-        "meta.json",
-        "params.csv",
-        "rdc_sil.h",
-        "example_isr.c",
-        "tables.csv",
-        "state0.csv",
-        "inputs.csv",
-        "trace.csv",
-        "vectors.npz",
-    }
-)
 _STALE_RE = re.compile(r"^\.rdc-(?:tmp|old)-(\d+)-")
 
 
@@ -98,8 +74,6 @@ def signals_raise():
 
 
 def _refuse(out_dir, allowed):
-    from rdc.scenario import ScenarioError
-
     raise ScenarioError("--out", out_dir, allowed)
 
 
@@ -108,12 +82,8 @@ def _contains(outer, inner):
     return inner == outer or inner.startswith(outer.rstrip(os.sep) + os.sep)
 
 
-# One of these marks a set of an earlier version (with only KNOWN_NAMES beside it).
-_PRIMARY = frozenset({"summary.json", "bode.json", "tune.json", "paper.json", "meta.json"})
-
-
 def _is_set(names):
-    return MARKER in names or (names <= KNOWN_NAMES and bool(names & _PRIMARY))
+    return MARKER in names
 
 
 def nested_sets(path):
@@ -122,7 +92,7 @@ def nested_sets(path):
     found = []
     for name in sorted(os.listdir(path)):
         sub = os.path.join(path, name)
-        if name in KNOWN_NAMES or os.path.islink(sub) or not os.path.isdir(sub):
+        if os.path.islink(sub) or not os.path.isdir(sub):
             continue
         try:
             if _is_set(set(os.listdir(sub))):
@@ -172,6 +142,12 @@ def check_out_dir(out_dir, force=False):
         )
 
 
+def _umask():
+    umask = os.umask(0)
+    os.umask(umask)
+    return umask
+
+
 def _pid_alive(pid):
     try:
         os.kill(pid, 0)
@@ -191,7 +167,7 @@ def remove_stale(parent):
     now = time.time()
     for name in names:
         m = _STALE_RE.match(name)
-        if not m and not name.startswith(LEGACY_PREFIXES):
+        if not m:
             continue
         path = os.path.join(parent, name)
         try:
@@ -200,7 +176,7 @@ def remove_stale(parent):
             old = now - os.lstat(path).st_mtime > STALE_AGE_S
         except OSError:
             continue
-        dead = m is not None and int(m.group(1)) != os.getpid() and not _pid_alive(int(m.group(1)))
+        dead = int(m.group(1)) != os.getpid() and not _pid_alive(int(m.group(1)))
         if dead or old:
             shutil.rmtree(path, ignore_errors=True)
 
@@ -221,9 +197,7 @@ def output_dir(out_dir, command, force=False, keep_nested=True):
         yield tmp
         with open(os.path.join(tmp, MARKER), "w") as f:
             f.write(f"{command}\n")
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it 0700; a normal directory's mode
+        os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes it 0700; a normal directory's mode
         _swap_in(tmp, dest, parent, keep_nested)
     finally:
         if os.path.lexists(tmp):
@@ -298,8 +272,6 @@ def _swap_in(tmp, dest, parent, keep_nested=True):
 
 
 def _default(o):
-    import numpy as np
-
     if isinstance(o, np.integer):
         return int(o)
     if isinstance(o, np.floating):
@@ -309,17 +281,61 @@ def _default(o):
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
-def write_json(path, obj):
-    with open(path, "w") as f:
-        json.dump(obj, f, indent=2, default=_default, allow_nan=False)
+def write_atomic(path, write):
+    """Write ``path`` through a temporary file in the same directory and rename it: the
+    file only ever appears complete.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+    write : callable
+        ``write(f)`` writes the contents to the text file ``f``.
+    """
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        os.fchmod(fd, 0o666 & ~_umask())  # as open() would create it (mkstemp's is 0600)
+        with os.fdopen(fd, "w", newline="") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_json(path, obj, indent=2):
+    """Write ``obj`` as JSON (atomic, ``write_atomic``); numpy scalars and arrays as
+    numbers and lists; a non-finite float is an error (``rdc.fmt.finite_or_none`` first).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+    obj : dict or list
+    indent : int >= 0
+        Spaces an indentation level.
+    """
+
+    def write(f):
+        json.dump(obj, f, indent=indent, default=_default, allow_nan=False)
         f.write("\n")
+
+    write_atomic(path, write)
+
+
+# Keys a command sets itself, one table: a value other than the default given for one of
+# them would be ignored, so it is refused (``refuse_ignored``).
+IGNORED_KEYS = {
+    "vectors": ("run.decimate", "run.record"),
+    "bode": ("run.duration_s", "run.decimate", "run.record"),
+    "datasheet": ("run.duration_s", "run.decimate", "run.record"),
+}
 
 
 def refuse_ignored(sc, names, command, why):
     """Raise ScenarioError (exit 2) if the resolved scenario ``sc`` sets any of ``names``
     (``"section.key"``) to other than its default: ``command`` would ignore it, ``why``."""
-    from rdc.scenario import SCHEMA, ScenarioError
-
     defaults = {f.name: f.default for f in SCHEMA}
     for name in names:
         section, key = name.split(".", 1)

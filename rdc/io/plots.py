@@ -2,6 +2,8 @@
 
 import math
 
+import numpy as np
+
 RPM = 30.0 / math.pi
 # Points per plotted line at most: a min and a max per pixel column of the 990-pixel-wide
 # PNG (the axes are narrower).  Drawing 30 s of trace whole (480,000 points a line) took
@@ -13,8 +15,6 @@ def envelope(t, y, max_points=MAX_PLOT_POINTS):
     """``(t, y)`` decimated to at most ``max_points`` points keeping every bin's minimum and
     maximum (in time order), so peaks and ripple stay visible.  Short series are returned
     unchanged."""
-    import numpy as np
-
     t = np.asarray(t)
     y = np.asarray(y)
     n = y.size
@@ -35,8 +35,9 @@ def envelope(t, y, max_points=MAX_PLOT_POINTS):
 def new_figure(**kw):
     """A matplotlib Figure on the Agg canvas, without pyplot (whose import and global
     figure registry cost ~0.2 s at start-up; nothing needs closing)."""
+    # matplotlib on first use: its import costs ~0.2 s, and most commands draw nothing
     from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from matplotlib.figure import Figure  # (matplotlib: as above)
 
     fig = Figure(**kw)
     FigureCanvasAgg(fig)
@@ -45,9 +46,22 @@ def new_figure(**kw):
 
 def run_plot(trace, title, path):
     """Speed, current and tracking-error panels of a run, saved as PNG at ``path``; each
-    line drawn from its min/max ``envelope``."""
-    import numpy as np
+    line drawn from its min/max ``envelope``.
 
+    A C firmware's trace (``rdc.sil``, no ``err`` column) gives speed and current panels,
+    and the position error only when it reported estimates (``v_est``).
+
+    Parameters
+    ----------
+    trace : dict of str to numpy.ndarray
+        SI trace columns (``t`` [s], ``omega`` [rad/s], ``iq`` [A], ...).
+    title : str
+    path : str
+        The PNG file written.
+    """
+    if "err" not in trace:
+        _run_plot_c(trace, title, path)
+        return
     t_full = trace["t"] * 1e3
     trace = dict(trace)
     trace["pos_err_deg"] = (np.asarray(trace["p_est"]) - trace["theta"]) * 180 / math.pi
@@ -87,13 +101,39 @@ def run_plot(trace, title, path):
     fig.savefig(path, dpi=110)
 
 
+def _run_plot_c(trace, title, path):
+    """``run_plot`` of a C firmware's trace: speed, current and (with estimates)
+    position-error panels."""
+    t = trace["t"] * 1e3
+    est = "v_est" in trace
+    fig = new_figure(figsize=(9, 8 if est else 6))
+    ax = fig.subplots(3 if est else 2, 1, sharex=True)
+    ax[0].plot(*envelope(t, trace["v_cmd"] * RPM), "k--", lw=1, label="command")
+    if est:
+        ax[0].plot(*envelope(t, trace["v_est"] * RPM), lw=0.8, alpha=0.7, label="firmware v_est")
+    ax[0].plot(*envelope(t, trace["omega"] * RPM), lw=1.4, label="true speed omega", zorder=3)
+    ax[0].set_ylabel("speed [rpm]")
+    ax[1].plot(*envelope(t, trace["iq_cmd"]), lw=0.8, label="i_q command")
+    ax[1].plot(*envelope(t, trace["iq"]), lw=1.2, label="i_q")
+    ax[1].set_ylabel("current [A]")
+    if est:
+        err = (np.asarray(trace["p_est"]) - trace["theta"]) * 180 / math.pi
+        ax[2].plot(*envelope(t, err), lw=0.8, label="position error p_est - theta (mech)")
+        ax[2].set_ylabel("angle [deg]")
+    ax[-1].set_xlabel("time [ms]")
+    for a in ax:
+        a.grid(True, alpha=0.3)
+        a.legend(loc="upper right", fontsize=8)  # fixed: "best" searches every point
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
 def bode_plot(f, curves, title, path, ylabel="magnitude [dB]"):
     """Bode plot: ``curves`` is a list of (label, complex response, style) sampled at ``f``,
     or (label, f_curve, h, style) for a curve with its own frequencies, or
     (label, f_curve, h, style, reliable) with a boolean mask: unreliable points are drawn
     as hollow markers of the same colour, labelled as such."""
-    import numpy as np
-
     fig = new_figure(figsize=(9, 7))
     ax = fig.subplots(2, 1, sharex=True)
     for c in curves:

@@ -1,4 +1,9 @@
-"""``rdc-emu run``: simulate a scenario and write trace.npz, summary.json, plot.png."""
+"""``rdc-emu run``: simulate a scenario and write trace.npz, summary.json, plot.png.
+
+One summary, one printed table and one plot for the model and a C firmware
+(``rdc.sil``): what only the model's registers give (gains, saturation counters, named
+faults, err rms) is absent for a C firmware, which adds ``firmware_c`` instead.
+"""
 
 import os
 
@@ -6,21 +11,48 @@ import numpy as np
 
 from firmware_model.registers import FAULT_NAMES, STATE_NAMES
 from rdc import scenario as scn
+from rdc.fmt import fmt_metric
 from rdc.io.output import write_json
 from rdc.io.plots import run_plot
-from rdc.sim.driver import build, progress_stream, simulate
+from rdc.sil.loop import simulate
+from rdc.sim.driver import build, progress_stream
 
 FW_EST = ("p_est", "v_est")
+VRIPPLE = " rad/s (v_est - omega)"
 
 
 def summarize(result):
-    """The summary.json dictionary of a finished run."""
+    """The summary.json dictionary of a finished run.
+
+    For a C firmware (``result.extra["firmware_c"]``): the model's, without what only the
+    model's registers give (gains, saturation counters, named faults, err rms), with
+    ``firmware_c`` (sources, their SHA-256, the compiler command, ns per ISR, the fault
+    bits of the last ISR and of any ISR) and the trace's ``columns``.
+
+    Parameters
+    ----------
+    result : rdc.sim.driver.Result
+    """
     m = result.model
     sc = m.scenario
     tr = result.trace
     c = m.compiled
     n = m.n_isr
     sim_s = n / sc["run"]["isr_hz"]
+    if "firmware_c" in result.extra:
+        return {
+            "scenario": sc,
+            "firmware": "c",
+            "firmware_c": result.extra["firmware_c"],
+            "metrics": dict(result.metrics),
+            "isr_count": n,
+            "recorded": int(tr["t"].size),
+            "columns": list(tr),
+            "latency_s": m.schedule["latency_s"],
+            "wall_s": result.wall_s,
+            "compile_s": result.extra.get("compile_s"),
+            "realtime_factor": sim_s / result.wall_s if result.wall_s > 0 else None,
+        }
     # accumulated in the loop at full ISR rate: the same for every decimate and record
     metrics = dict(result.metrics)
     st = result.fw_state
@@ -45,7 +77,18 @@ def summarize(result):
 def simulate_scenario(sc, reference=False, label=None, firmware=None):
     """Build and simulate a resolved scenario (registers recorded when ``run.record``);
     ``(model, result, summary)``.  A trace that is not finite is a ScenarioError.
-    ``firmware``: a C ISR (``rdc.sil.build.FirmwareC``) instead of the model."""
+
+    Parameters
+    ----------
+    sc : dict
+        The resolved scenario.
+    reference : bool
+        Run the float twin.
+    label : str or None
+        The scenario's name in an error message (None: ``<default>``).
+    firmware : rdc.sil.build.FirmwareC or None
+        A C ISR instead of the model.
+    """
     model = build(sc, reference=reference)
     result = simulate(
         model,
@@ -63,16 +106,22 @@ def simulate_scenario(sc, reference=False, label=None, firmware=None):
             f"a scenario whose simulation stays finite (trace column {bad[0]} is not): "
             "check the plant and gain values",
         )
-    if firmware is not None:
-        from rdc.io.report_c import summarize_c
-
-        return model, result, summarize_c(result)
     return model, result, summarize(result)
 
 
 def write_run(dest, model, result, summary):
     """Write a run's files (trace.npz and plot.png when recorded, summary.json) into the
-    existing directory ``dest``."""
+    existing directory ``dest``.
+
+    Parameters
+    ----------
+    dest : str
+        An existing directory.
+    model : rdc.sim.model.Model
+    result : rdc.sim.driver.Result
+    summary : dict
+        ``summarize(result)``.
+    """
     sc = model.scenario
     if sc["run"]["record"]:
         arrays = dict(result.trace)
@@ -82,50 +131,66 @@ def write_run(dest, model, result, summary):
         # Uncompressed: for 30 s of default recording (146 MB) np.savez takes 0.33 s,
         # deflate level 1 2.6 s, np.savez_compressed 6.0 s, the loop itself 0.75 s.
         np.savez(os.path.join(dest, "trace.npz"), **arrays)
+        cm = sc["command"]
         if "firmware_c" in result.extra:
-            from rdc.io.report_c import plot_c
-
             srcs = result.extra["firmware_c"]["sources"]
-            cm = sc["command"]
             names = ", ".join(os.path.basename(s) for s in srcs)
             title = f"C firmware {names}, {cm['kind']} {cm['amplitude_rpm']:g} rpm"
-            plot_c(result.trace, title, os.path.join(dest, "plot.png"))
-            write_json(os.path.join(dest, "summary.json"), summary)
-            return
-        title = (
-            f"{sc['firmware']['rdc']} RDC, {sc['command']['kind']} "
-            f"{sc['command']['amplitude_rpm']:g} rpm" + (" (float twin)" if model.reference else "")
-        )
+        else:
+            title = f"{sc['firmware']['rdc']} RDC, {cm['kind']} {cm['amplitude_rpm']:g} rpm" + (
+                " (float twin)" if model.reference else ""
+            )
         run_plot(result.trace, title, os.path.join(dest, "plot.png"))
     write_json(os.path.join(dest, "summary.json"), summary)
 
 
-def _fmt(v, unit=""):
-    if v is None:
-        return "-"
-    if isinstance(v, float):
-        return f"{v:.4g}{unit}"
-    return f"{v}{unit}"
-
-
 def print_table(s, out_dir):
+    """Print a run's summary as a table on stdout (``rdc-emu run``).
+
+    Parameters
+    ----------
+    s : dict
+        ``summarize``'s dictionary, of the model or of a C firmware.
+    out_dir : str
+        The output directory named in the heading.
+    """
     m = s["metrics"]
-    g = s["gains"]
-    rows = [
-        ("ISRs", _fmt(s["isr_count"])),
-        ("wall time", _fmt(s["wall_s"], " s") + f"  (+ {s['compile_s']:.2f} s compile/cache load)"),
-        ("real-time factor", _fmt(s["realtime_factor"], "x")),
-        ("K_PRD / K_IRD / K_IIRD", f"{g['kp']:.5g} 1/s, {g['ki']:.5g} 1/s^2, {g['kii']:.5g} 1/s^3"),
-        ("rise time", _fmt(m.get("rise_time_s"), " s")),
-        ("overshoot", _fmt(m.get("overshoot_pct"), " %")),
-        ("settling time (2 %)", _fmt(m.get("settling_time_s"), " s")),
-        ("oscillation cycles", _fmt(m.get("oscillation_cycles"))),
-        ("tracking error rms", _fmt(m["err_rms"], " rad (elec)")),
-        ("velocity estimate error rms", _fmt(m["v_ripple_rms"], " rad/s (v_est - omega)")),
-        ("saturation events", ", ".join(f"{k}={v}" for k, v in m["saturation"].items())),
-        ("faults", ", ".join(m["faults"]) or "none"),
+    fw = s.get("firmware_c")
+    if fw is None:
+        g = s["gains"]
+        wall = fmt_metric(s["wall_s"], " s") + f"  (+ {s['compile_s']:.2f} s compile/cache load)"
+        rows = [("ISRs", fmt_metric(s["isr_count"])), ("wall time", wall)]
+    else:
+        rows = [
+            ("firmware", ", ".join(fw["sources"])),
+            ("source sha256", fw["source_sha256"][:16] + "..."),
+            ("ISRs", fmt_metric(s["isr_count"])),
+            ("wall time", fmt_metric(s["wall_s"], " s")),
+        ]
+    rows.append(("real-time factor", fmt_metric(s["realtime_factor"], "x")))
+    if fw is None:
+        gains = f"{g['kp']:.5g} 1/s, {g['ki']:.5g} 1/s^2, {g['kii']:.5g} 1/s^3"
+        rows.append(("K_PRD / K_IRD / K_IIRD", gains))
+    else:
+        cost = f" ns per ISR (over {fw['timed_isrs']} ISRs)"
+        rows.append(("ISR cost", fmt_metric(fw["ns_per_isr"], cost)))
+    rows += [
+        ("rise time", fmt_metric(m.get("rise_time_s"), " s")),
+        ("overshoot", fmt_metric(m.get("overshoot_pct"), " %")),
+        ("settling time (2 %)", fmt_metric(m.get("settling_time_s"), " s")),
     ]
+    if fw is None:
+        rows += [
+            ("oscillation cycles", fmt_metric(m.get("oscillation_cycles"))),
+            ("tracking error rms", fmt_metric(m["err_rms"], " rad (elec)")),
+        ]
+    rows.append(("velocity estimate error rms", fmt_metric(m["v_ripple_rms"], VRIPPLE)))
+    if fw is None:
+        sat = ", ".join(f"{k}={v}" for k, v in m["saturation"].items())
+        rows += [("saturation events", sat), ("faults", ", ".join(m["faults"]) or "none")]
+    else:
+        rows.append(("faults (last ISR, any ISR)", f"0x{fw['faults']:x}, 0x{fw['faults_any']:x}"))
     w = max(len(r[0]) for r in rows)
-    print(f"rdc-emu run -> {out_dir}/")
+    print(f"rdc-emu run{'' if fw is None else ' --firmware-c'} -> {out_dir}/")
     for k, v in rows:
         print(f"  {k:<{w}}  {v}")

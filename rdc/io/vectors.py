@@ -32,7 +32,8 @@ import numpy as np
 
 from firmware_model.registers import PARAM_DTYPE, STATE_DTYPE, new_state
 from firmware_model.runner import firmware_inputs
-from rdc.io.output import is_ours, output_dir
+from rdc.io.output import IGNORED_KEYS, output_dir, write_json
+from rdc.sim.driver import memory_estimate
 
 FORMAT = "rdc-fw-vectors"
 VERSION = 1
@@ -93,9 +94,10 @@ def write_vectors(
     Parameters
     ----------
     out_dir : str or path
-        Directory to create.  An existing rdc-emu output set (or empty directory) there is
-        replaced whole; anything else raises FileExistsError unless ``force``, so user files
-        are never deleted by accident.
+        Directory to create, by the output rule of ``rdc.io.output``: an existing rdc-emu
+        output set (or empty directory) there is replaced whole; anything else is refused
+        (ScenarioError on ``--out``) unless ``force``, so user files are never deleted by
+        accident.
     compiled : firmware_model.params.Compiled
         The parameters and tables the trace was produced with.
     adc_sin, adc_cos : array of int, shape (n_isr, N)
@@ -120,9 +122,9 @@ def write_vectors(
     ------
     ValueError
         Shapes or dtypes that do not fit together (the message names the argument).
-    FileExistsError
-        ``out_dir`` exists and is not an rdc-emu output set nor an empty directory (and not
-        ``force``), or it is not a directory.
+    rdc.errors.ScenarioError
+        ``out_dir`` may not be replaced (``rdc.io.output.check_out_dir``): it holds other
+        files (and not ``force``), it is not a directory, or a place never written to.
     """
     if compiled.params.dtype != PARAM_DTYPE:
         raise ValueError("write_vectors: compiled.params is not a PARAM_DTYPE record")
@@ -144,13 +146,7 @@ def write_vectors(
             f"{len(TABLE_NAMES)} ({', '.join(TABLE_NAMES)})"
         )
 
-    out_dir = os.path.abspath(os.fspath(out_dir))
-    if os.path.lexists(out_dir) and not (os.path.isdir(out_dir) and (force or is_ours(out_dir))):
-        raise FileExistsError(
-            f"write_vectors: {out_dir} exists and is not a vector set, an rdc-emu output set "
-            "or an empty directory; refusing to replace it (force=True / --force would)"
-        )
-    with output_dir(out_dir, "vectors", force=True) as tmp:
+    with output_dir(out_dir, "vectors", force) as tmp:
         p = compiled.params
         _write_record(os.path.join(tmp, "params.csv"), p, PARAM_DTYPE)
         _write_record(os.path.join(tmp, "state0.csv"), state0, STATE_DTYPE)
@@ -202,9 +198,7 @@ def write_vectors(
                 name: _sha256(os.path.join(tmp, name)) for name in (*CSV_FILES, "vectors.npz")
             },
         }
-        with open(os.path.join(tmp, "meta.json"), "w") as f:
-            json.dump(meta, f, indent=2)
-            f.write("\n")
+        write_json(os.path.join(tmp, "meta.json"), meta)
     return out_dir
 
 
@@ -254,20 +248,22 @@ def peak_bytes(model):
     simulating (the SI trace, stored once: its columns are views; every register, the
     inputs, a chunk of noise) and writing (registers and inputs, then
     ``write_peak_bytes``; the SI trace is freed before).  It must stay >= the real peak:
-    ``tests/test_vectors_cli.py`` measures it with tracemalloc."""
-    from rdc.sim import timeline as tl
-    from rdc.sim.driver import CHUNK
+    ``tests/test_vectors_cli.py`` measures it with tracemalloc.  The simulation's buffers
+    are those of ``rdc.sim.driver.memory_estimate`` (one memory model).
 
+    Parameters
+    ----------
+    model : rdc.sim.model.Model
+    """
     n = model.n_isr
     n_s = int(model.compiled.params["n_samples"])
-    kept = n * (STATE_DTYPE.itemsize + 16 + 2 * n_s * 4)  # registers and inputs
-    trace = n * len(tl.TRACE_COLUMNS) * 8
-    noise = 2 * min(n, CHUNK) * n_s * 2 * 8  # a chunk of noise and its scaled copy
-    return kept + max(trace + noise, write_peak_bytes(n, n_s))
+    need = memory_estimate(model, n, True, True)
+    kept = need["registers"] + need["inputs"]
+    return kept + max(need["trace"] + need["noise"], write_peak_bytes(n, n_s))
 
 
 # Keys vectors sets itself: every ISR is a vector, and every register is recorded.
-_IGNORED = ("run.decimate", "run.record")
+_IGNORED = IGNORED_KEYS["vectors"]
 
 
 def vectors_command(path, out_dir, overrides, force=False):

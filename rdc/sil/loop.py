@@ -1,8 +1,10 @@
-"""``simulate_c(model, firmware)``: the closed loop of a scenario with a C ISR.
+"""``simulate(model, firmware=...)``: a scenario's closed loop with the model or a C ISR.
 
-The scenario becomes kernel inputs exactly as for the model
-(``rdc.sim.driver.kernel_inputs``; the firmware record is simply not used), the noise is
-drawn per chunk from the same generator, and the loop runs in a child process
+``simulate`` picks the backend: the numba kernel (``rdc.sim.driver.simulate``) without
+``firmware``, else ``simulate_c``.  For a C ISR the scenario becomes kernel inputs exactly
+as for the model (``rdc.sim.model.kernel_inputs``; the firmware record is simply not
+used), the same driver (``rdc.sim.driver.run_chunks``) draws the noise per chunk from the
+same generator and reports progress, and the loop runs in a child process
 (``rdc.sil.child``) that loads the library, checks its symbols and ABI version, resets
 the state and calls ``rdc.sil.kernel.closed_loop_kernel_c`` chunk by chunk.  The trace
 and the metrics are written into shared memory the parent reads afterwards.
@@ -25,6 +27,7 @@ from rdc.sil.build import ABI_VERSION, KEY, SYMBOLS
 from rdc.sil.child import run_isolated, shared_zeros
 from rdc.sim import driver as sim
 from rdc.sim.metrics import METRICS_DTYPE, finish
+from rdc.sim.model import kernel_inputs
 
 BENCH_ISRS = 16384
 BENCH_REPEAT = 3
@@ -91,20 +94,47 @@ def _new_state(lib, counter):
     return buf, addr
 
 
+def simulate(model, record_regs=True, progress=None, record_inputs=False, firmware=None):
+    """Run the model, or a C ISR in its place; a ``rdc.sim.driver.Result``.
+
+    Parameters
+    ----------
+    model : rdc.sim.model.Model
+    record_regs : bool
+        Record the firmware's registers (the model only).
+    progress : file or None
+        A stream for a progress bar, or None.
+    record_inputs : bool
+        Keep the firmware's inputs of every ISR (the model only; ``rdc.sim.driver``).
+    firmware : rdc.sil.build.FirmwareC or None
+        A C ISR run in a child process by ``simulate_c`` (no registers, no inputs
+        recorded); None runs the model.
+    """
+    if firmware is None:
+        return sim.simulate(model, record_regs, progress, record_inputs)
+    return simulate_c(model, firmware, progress)
+
+
 def simulate_c(model, firmware, progress=None):
-    """Run ``model``'s scenario with the C ISR ``firmware`` (``rdc.sil.build.FirmwareC``);
-    a ``rdc.sim.driver.Result`` whose trace holds ``kernel.SIL_COLUMNS`` (``p_est`` and
-    ``v_est`` only when the firmware reported estimates), ``regs`` and ``fw_state`` None,
-    ``extra["firmware_c"]`` what summary.json records of the firmware."""
+    """Run ``model``'s scenario with the C ISR ``firmware``; a ``rdc.sim.driver.Result``
+    whose trace holds ``kernel.SIL_COLUMNS`` (``p_est`` and ``v_est`` only when the
+    firmware reported estimates), ``regs`` and ``fw_state`` None, ``extra["firmware_c"]``
+    what summary.json records of the firmware.
+
+    Parameters
+    ----------
+    model : rdc.sim.model.Model
+    firmware : rdc.sil.build.FirmwareC
+        The built C ISR.
+    progress : file or None
+        A stream for a progress bar, or None.
+    """
     sc = model.scenario
     run = sc["run"]
     n = model.n_isr
-    dec = run["decimate"]
-    if not run["record"]:
-        dec = max(dec, -(-n // sim.SUMMARY_ROWS))
-    n_rec = (n + dec - 1) // dec
-    sim._check_memory(model, n_rec, False, False)
-    args, rec0 = sim.kernel_inputs(model, 0, dec, False, False)
+    dec, n_rec = sim.recorded_rows(model)
+    sim.check_memory(model, n_rec, False, False)
+    args, rec0 = kernel_inputs(model, 0, dec, False, False)
     _, plant, sched, cfg, loop, scales, motion, cmd, dist, _ = args
     n_s = model.compiled.config.samples_per_isr
     trace = shared_zeros((len(kn.SIL_COLUMNS), n_rec), np.float64)
@@ -129,20 +159,11 @@ def simulate_c(model, firmware, progress=None):
         sil = _sil_record(counter, lstate, n_s)._replace(fn=isr, state=state)
         bench = _bench(n_bench, n_s)
         counter[kn.PHASE] = kn.PHASE_LOOP
-        rng = np.random.default_rng(run["seed"])
-        sigma = float(model.resolver["noise_v_rms"])
-        t0 = time.perf_counter()
-        done = 0
-        while done < n:
-            m = min(sim.CHUNK, n - done)
-            if sigma > 0:
-                noise = rng.standard_normal((m, n_s, 2)) * sigma
-            else:
-                noise = np.zeros((m, n_s, 2))
-            kn.closed_loop_kernel_c(done, m, noise, sil, *rest, bench)
-            done += m
-            sim._progress(done, n, t0, progress)
-        wall = time.perf_counter() - t0
+
+        def step(k0, m, noise):
+            kn.closed_loop_kernel_c(k0, m, noise, sil, *rest, bench)
+
+        wall = sim.run_chunks(model, step, progress)
         best = math.inf
         for _ in range(BENCH_REPEAT):
             _b, st = _new_state(lib, counter)
