@@ -10,19 +10,24 @@ from rdc import scenario as scn
 from rdc.analysis import freqresp as fr
 from rdc.io.output import IGNORED_KEYS, check_out_dir, output_dir, refuse_ignored, write_json
 from rdc.io.plots import bode_plot
+from rdc.progress import Progress
 from rdc.scenario.schema import FIELDS
 from rdc.sim.driver import build
 
 
 def _bar(stream):
+    """A ``progress(done, total)`` callback drawing ``rdc.progress.Progress`` on ``stream``."""
+    state = {}
+
     def show(done, total):
-        if stream is None:
-            return
-        n = int(30 * done / total)
-        stream.write(f"\r  [{'#' * n:<30}] {done}/{total} frequencies")
-        if done == total:
-            stream.write("\n")
-        stream.flush()
+        bar = state.get("bar")
+        if bar is None:
+            bar = state["bar"] = Progress(total, "frequency", stream)
+        bar.update(done - state.get("done", 0))
+        state["done"] = done
+        if done >= total:
+            bar.close()
+            state.clear()
 
     return show
 

@@ -23,6 +23,7 @@ from rdc import scenario as scn
 from rdc.analysis import freqresp as fr
 from rdc.io.output import check_out_dir, output_dir, write_json
 from rdc.io.plots import bode_plot, time_plot
+from rdc.progress import Progress
 from rdc.sim.driver import build, simulate
 from rdc.sim.metrics import step_metrics
 
@@ -454,16 +455,18 @@ def run_paper(out_dir, stream=sys.stderr, force=False):
     check_out_dir(out_dir, force)
     results = []
     t0 = time.perf_counter()
-    with output_dir(out_dir, "paper", force) as tmp:
-        for i, fn in enumerate(CLAIMS):
-            if stream:
-                stream.write(f"  [{i + 1}/{len(CLAIMS) + 1}] {fn.__doc__.splitlines()[0]}\n")
-                stream.flush()
+    with (
+        output_dir(out_dir, "paper", force) as tmp,
+        Progress(len(CLAIMS) + 1, "claim", stream) as bar,
+    ):
+        for fn in CLAIMS:
+            bar.update(0, fn.__doc__.splitlines()[0])
             r = fn(tmp)
             results.extend(r if isinstance(r, tuple) else [r])
-        if stream:
-            stream.write(f"  [{len(CLAIMS) + 1}/{len(CLAIMS) + 1}] sensor-path Bode plots\n")
+            bar.update(1)
+        bar.update(0, "sensor-path Bode plots")
         sensor_bodes(tmp)
+        bar.update(1)
         wall = time.perf_counter() - t0
         write_json(os.path.join(tmp, "paper.json"), {"claims": results, "wall_s": wall})
         with open(os.path.join(tmp, "report.md"), "w") as fh:

@@ -20,10 +20,17 @@ from rdc.exec.sweep_run import METRIC_COLUMNS, metric_columns
 from rdc.fmt import csv_cell
 from rdc.io.output import BATCH_MARKER, MARKER, check_out_dir, output_dir
 from rdc.io.summary import simulate_scenario, write_run
+from rdc.progress import Progress
 
 
 def scenario_files(paths):
-    """The files named, directories expanded to their ``*.toml`` (sorted)."""
+    """The files named, directories expanded to their ``*.toml`` (sorted).
+
+    Parameters
+    ----------
+    paths : iterable of str
+        Scenario files and directories.
+    """
     files = []
     for p in paths:
         if os.path.isdir(p):
@@ -45,6 +52,24 @@ def _run_one(path, sc, dest, reference):
 
 
 def run_files(paths, out_dir, overrides, reference, force=False, keep_going=False):
+    """Run several scenario files into ``out_dir/<stem>/`` and ``out_dir/summary.csv`` (the
+    module docstring); the exit code (0, or 2 when a file is bad).
+
+    Parameters
+    ----------
+    paths : iterable of str
+        Scenario files and directories (``scenario_files``).
+    out_dir : str
+        The batch's ``--out``.
+    overrides : list
+        ``--set`` overrides applied to every file.
+    reference : str or None
+        ``"float"``: the float twin.
+    force : bool
+        As ``rdc.io.output.check_out_dir``.
+    keep_going : bool
+        Run the good files when some are bad (exit 2 still).
+    """
     files = scenario_files(paths)
     stems = {}
     for f in files:
@@ -91,12 +116,13 @@ def run_files(paths, out_dir, overrides, reference, force=False, keep_going=Fals
     with output_dir(out_dir, BATCH_MARKER, force, keep_nested=False) as tmp:
         jobs = [(f, sc, os.path.join(tmp, Path(f).stem), reference == "float") for f, sc in good]
 
-        def done(job, res):
-            summary, wall = res
-            rows[job[0]] = (summary, wall)
-            print(f"  {Path(job[0]).stem}: done ({wall:.2f} s)", file=sys.stderr)
+        with Progress(len(jobs), "scenario", sys.stderr, desc="run") as bar:
 
-        run_jobs(_run_one, jobs, done)
+            def done(job, res):
+                rows[job[0]] = res  # (summary, wall time)
+                bar.update(1)
+
+            run_jobs(_run_one, jobs, done)
         with open(os.path.join(tmp, "summary.csv"), "w", newline="") as fh:
             w = csv.writer(fh, lineterminator="\n")
             w.writerow(["scenario", "file", *METRIC_COLUMNS, "wall_s"])

@@ -36,6 +36,7 @@ from rdc.exec.sweep_store import (
     write_results,
 )
 from rdc.io.output import write_json
+from rdc.progress import Progress
 
 INSTALL_CLUSTER = "pip install 'rdc-emu[cluster]' (dask[distributed])"
 
@@ -115,32 +116,6 @@ def _run_dask(sweep, todo, on_done, scheduler=None, workers=None, client=None):
 # --------------------------------------------------------------------------------------
 
 
-class _Progress:
-    """A progress bar on a terminal (tqdm), a line per batch otherwise."""
-
-    def __init__(self, total, initial, stream):
-        self.total, self.done, self.stream = total, initial, stream
-        self.t0 = time.perf_counter()
-        self.bar = None
-        if stream is not None and stream.isatty():
-            from tqdm import tqdm
-
-            self.bar = tqdm(total=total, initial=initial, unit="scenario", file=stream)
-
-    def update(self, n, label):
-        self.done += n
-        if self.bar is not None:
-            self.bar.update(n)
-        elif self.stream is not None:
-            el = time.perf_counter() - self.t0
-            self.stream.write(f"sweep: {label} done, {self.done}/{self.total} ({el:.1f} s)\n")
-            self.stream.flush()
-
-    def close(self):
-        if self.bar is not None:
-            self.bar.close()
-
-
 def run_sweep(
     sweep,
     out,
@@ -157,6 +132,26 @@ def run_sweep(
     ``processes``: local worker processes (default: all cores); ``workers`` / ``scheduler``
     / ``client``: run on Dask instead (a LocalCluster of ``workers`` processes, an existing
     scheduler's address, or a connected ``distributed.Client``).
+
+    Parameters
+    ----------
+    sweep : rdc.exec.sweep_spec.Sweep
+    out : str or pathlib.Path
+        The sweep directory (``rdc.exec.sweep_store``).
+    workers : int in 1..1024, optional
+        Dask LocalCluster processes.
+    scheduler : str, optional
+        A Dask scheduler's address.
+    yes : bool
+        Allow more than ``MAX_SCENARIOS`` scenarios.
+    force : bool
+        Replace a directory holding another sweep.
+    progress : file or None
+        Where the progress bar goes (``rdc.progress``).
+    client : distributed.Client, optional
+        A connected Dask client.
+    processes : int >= 1, optional
+        Local worker processes (default: all cores).
     """
     if sweep.count > MAX_SCENARIOS and not yes:
         raise SweepError(
@@ -174,12 +169,12 @@ def run_sweep(
     done = finished(out, sweep.count)
     todo = [b for b in batches(sweep.count) if b not in done]
     rows = [r for rs in done.values() for r in rs]
-    bar = _Progress(sweep.count, len(rows), progress)
+    bar = Progress(sweep.count, "scenario", progress, initial=len(rows), desc="sweep")
 
     def on_done(b, batch_rows):
         write_json(_batch_path(out, *b), batch_rows, indent=1)
         rows.extend(batch_rows)
-        bar.update(len(batch_rows), f"scenarios {b[0]}..{b[1] - 1}")
+        bar.update(len(batch_rows))
 
     try:
         if todo:
@@ -195,15 +190,20 @@ def run_sweep(
     finally:
         bar.close()
     table = write_results(out, sweep, rows)
-    try:
-        default_figure(out, sweep, table)
-    except ImportError:  # pragma: no cover - matplotlib is a dependency
-        pass
+    default_figure(out, sweep, table)
     return table
 
 
 def print_scenario(out, index):
-    """The complete scenario TOML of row ``index`` of a sweep directory."""
+    """The complete scenario TOML of row ``index`` of a sweep directory.
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        A sweep directory.
+    index : int >= 0
+        The row.
+    """
     sweep = sweep_from_dir(out)
     if not (isinstance(index, int) and 0 <= index < sweep.count):
         raise SweepError("--scenario", index, f"a scenario index in 0..{sweep.count - 1}")
@@ -211,7 +211,13 @@ def print_scenario(out, index):
 
 
 def scenario_toml(sc):
-    """A resolved scenario as a complete TOML file (loading it gives ``sc`` back)."""
+    """A resolved scenario as a complete TOML file (loading it gives ``sc`` back).
+
+    Parameters
+    ----------
+    sc : dict
+        The resolved scenario.
+    """
     return scn.dumps(sc, header="rdc-emu scenario (complete: every key resolved)")
 
 

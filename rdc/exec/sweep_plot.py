@@ -108,6 +108,24 @@ def plot_results(sweep, table, metric, x=None, y=None, where=(), agg="mean", pat
     axes: every scenario as a point; over two random axes coloured by the metric (or, with
     ``bins``, a heat map of the ``agg`` per bin); against a grid ``y``, one colour and one
     binned ``agg`` line per value of ``y``.
+
+    Parameters
+    ----------
+    sweep : rdc.exec.sweep_spec.Sweep
+    table : pyarrow.Table
+        The results (``rdc.exec.sweep_store.read_results``).
+    metric : str
+        A numeric column.
+    x, y : str or None
+        Axes (None: chosen from the sweep).
+    where : iterable of str
+        ``AXIS=VALUE`` fixing other axes.
+    agg : {"mean", "max", "p95"}
+        How the other grid axes are aggregated.
+    path : str or pathlib.Path
+        The PNG file written.
+    bins : int >= 1 or None
+        Bins of a Monte Carlo heat map.
     """
     axes = {a.key: a for a in sweep.axes}
     numeric = [c for c in table.column_names if c not in ("index", "faults", "run.seed")]
@@ -234,7 +252,16 @@ def _tick(v):
 
 
 def default_figure(out, sweep, table):
-    """``DIR/sweep.png``: the first selected metric over the first one or two axes."""
+    """``DIR/sweep.png``: the first selected metric over the first one or two axes.
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        The sweep directory.
+    sweep : rdc.exec.sweep_spec.Sweep
+    table : pyarrow.Table
+        Its results.
+    """
     metric = next((c for c in selected_columns(sweep.metrics) if c != "faults"), None)
     grid = [a.key for a in sweep.axes if not a.random and len(a.values) > 1]
     rnd = [a.key for a in sweep.axes if a.random]

@@ -35,7 +35,13 @@ METRIC_NAMES = (*METRIC_COLUMNS, "saturation")
 
 
 def metric_columns(metrics):
-    """``summary.json``'s ``metrics`` dict flattened to the row columns."""
+    """``summary.json``'s ``metrics`` dict flattened to the row columns.
+
+    Parameters
+    ----------
+    metrics : dict
+        ``summary.json``'s ``metrics``.
+    """
     row = {}
     for k in METRIC_COLUMNS:
         if k in SATURATION_COLUMNS:
@@ -49,7 +55,13 @@ def metric_columns(metrics):
 
 
 def selected_columns(names):
-    """The metric columns a sweep's ``metrics`` list selects (None = all), in row order."""
+    """The metric columns a sweep's ``metrics`` list selects (None = all), in row order.
+
+    Parameters
+    ----------
+    names : iterable of str or None
+        A sweep file's ``metrics`` (``METRIC_NAMES``).
+    """
     if names is None:
         return METRIC_COLUMNS
     want = set(names)
@@ -60,7 +72,15 @@ def selected_columns(names):
 
 def run_scenario(sc, firmware=None):
     """Simulate a resolved scenario (registers not recorded); its summary dict.
-    ``firmware``: a C ISR (``rdc.sil.build.FirmwareC``) in place of the model."""
+    ``firmware``: a C ISR (``rdc.sil.build.FirmwareC``) in place of the model.
+
+    Parameters
+    ----------
+    sc : dict
+        The resolved scenario.
+    firmware : rdc.sil.build.FirmwareC or None
+        A C ISR in place of the model.
+    """
     model = build(sc)
     result = simulate(model, record_regs=False, firmware=firmware)
     summary = summarize(result)
@@ -78,7 +98,15 @@ NON_FINITE = "non_finite"  # the fault string of a row whose simulation diverged
 def finite_metrics(row, summary):
     """The metric columns with every non-finite figure as None and ``non_finite`` added to
     the faults when the simulation diverged (a trace column or a figure not finite): a
-    sweep over extreme settings keeps the row (``rdc-emu run`` refuses such a scenario)."""
+    sweep over extreme settings keeps the row (``rdc-emu run`` refuses such a scenario).
+
+    Parameters
+    ----------
+    row : dict
+        ``metric_columns`` of the summary (changed in place and returned).
+    summary : dict
+        ``run_scenario``'s summary (its ``finite`` flag).
+    """
     bad = not summary.get("finite", True)
     for k, v in row.items():
         if isinstance(v, float) and not math.isfinite(v):
@@ -94,6 +122,12 @@ def sweep_rows(sweep, indices):
 
     Each row: ``index``, every axis value by its key, ``run.seed``, the selected metric
     columns, ``wall_s`` (this scenario's build + simulation + summary time).
+
+    Parameters
+    ----------
+    sweep : rdc.exec.sweep_spec.Sweep
+    indices : iterable of int >= 0
+        Scenario indices of the sweep.
     """
     cols = selected_columns(sweep.metrics)
     rows = []

@@ -24,12 +24,24 @@ MARKER = ".rdc-emu-sweep"
 
 def batch_size(count):
     """Scenarios per batch: about 64 batches, 1..256 scenarios each (a function of the
-    count alone, so that a resumed run finds the same batches)."""
+    count alone, so that a resumed run finds the same batches).
+
+    Parameters
+    ----------
+    count : int >= 0
+        Scenarios of the sweep.
+    """
     return max(1, min(256, math.ceil(count / 64)))
 
 
 def batches(count):
-    """``[(start, stop), ...]`` covering ``range(count)``."""
+    """``[(start, stop), ...]`` covering ``range(count)``.
+
+    Parameters
+    ----------
+    count : int >= 0
+        Scenarios of the sweep.
+    """
     b = batch_size(count)
     return [(s, min(count, s + b)) for s in range(0, count, b)]
 
@@ -111,7 +123,15 @@ def open_store(out, sweep, force=False):
 
 
 def finished(out, count):
-    """The batches of ``range(count)`` already on disk (readable, complete)."""
+    """The batches of ``range(count)`` already on disk (readable, complete).
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        The sweep directory.
+    count : int >= 0
+        Scenarios of the sweep.
+    """
     done = {}
     for start, stop in batches(count):
         p = _batch_path(out, start, stop)
@@ -131,14 +151,28 @@ def finished(out, count):
 
 
 def columns(sweep):
-    """The results table's columns, in order."""
+    """The results table's columns, in order.
+
+    Parameters
+    ----------
+    sweep : rdc.exec.sweep_spec.Sweep
+    """
     axes = [a.key for a in sweep.axes]
     seed = [] if "run.seed" in axes else ["run.seed"]
     return ["index", *axes, *seed, *selected_columns(sweep.metrics), "wall_s"]
 
 
 def write_results(out, sweep, rows):
-    """``results.csv`` and ``results.parquet`` (atomic), rows sorted by index."""
+    """``results.csv`` and ``results.parquet`` (atomic), rows sorted by index.
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        The sweep directory.
+    sweep : rdc.exec.sweep_spec.Sweep
+    rows : iterable of dict
+        Every scenario's row (``rdc.exec.sweep_run.sweep_rows``).
+    """
     cols = columns(sweep)
     rows = sorted(rows, key=lambda r: r["index"])
 
@@ -161,7 +195,13 @@ def write_results(out, sweep, rows):
 
 
 def read_results(out):
-    """The results table of a finished sweep directory (a pyarrow Table)."""
+    """The results table of a finished sweep directory (a pyarrow Table).
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        A finished sweep directory.
+    """
     # pyarrow on use: its import costs ~0.3 s
     import pyarrow.parquet as pq
 
@@ -174,7 +214,13 @@ def read_results(out):
 
 
 def sweep_from_dir(out):
-    """Rebuild the Sweep of a sweep directory from its sweep.json."""
+    """Rebuild the Sweep of a sweep directory from its sweep.json.
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        A sweep directory.
+    """
     meta = Path(out) / "sweep.json"
     try:
         d = json.loads(meta.read_text())

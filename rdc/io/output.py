@@ -88,7 +88,13 @@ def _is_set(names):
 
 def nested_sets(path):
     """Subdirectories of ``path`` that are output sets of their own (``out/bode`` inside
-    ``out``, the default places): kept when ``path`` is replaced."""
+    ``out``, the default places): kept when ``path`` is replaced.
+
+    Parameters
+    ----------
+    path : str
+        An existing directory.
+    """
     found = []
     for name in sorted(os.listdir(path)):
         sub = os.path.join(path, name)
@@ -104,14 +110,28 @@ def nested_sets(path):
 
 def is_ours(path):
     """True if directory ``path`` is empty or an rdc-emu output set (module docstring),
-    apart from the output sets nested in it."""
+    apart from the output sets nested in it.
+
+    Parameters
+    ----------
+    path : str
+        An existing directory.
+    """
     names = set(os.listdir(path)) - set(nested_sets(path))
     return not names or _is_set(names)
 
 
 def check_out_dir(out_dir, force=False):
     """Raise ScenarioError (exit 2) before any work if ``out_dir`` may not be replaced by an
-    output set (module docstring: the rule)."""
+    output set (module docstring: the rule).
+
+    Parameters
+    ----------
+    out_dir : str or os.PathLike
+        The ``--out`` directory.
+    force : bool
+        Replace a non-empty directory without the marker.
+    """
     if not isinstance(out_dir, str | os.PathLike) or not os.fspath(out_dir).strip():
         _refuse(out_dir, "a directory path (an empty --out would mean the current directory)")
     if os.path.islink(os.fspath(out_dir).rstrip(os.sep) or os.fspath(out_dir)):
@@ -159,7 +179,13 @@ def _pid_alive(pid):
 
 
 def remove_stale(parent):
-    """Remove temporaries of killed rdc-emu processes in ``parent`` (module docstring)."""
+    """Remove temporaries of killed rdc-emu processes in ``parent`` (module docstring).
+
+    Parameters
+    ----------
+    parent : str
+        The directory the temporaries lie in.
+    """
     try:
         names = os.listdir(parent)
     except OSError:
@@ -186,7 +212,19 @@ def output_dir(out_dir, command, force=False, keep_nested=True):
     """Yield a temporary directory beside ``out_dir`` to write the output set into; on
     success it replaces ``out_dir`` as a whole (module docstring), else it is removed and
     ``out_dir`` is left as it was.  ``keep_nested=False``: the output sets nested in the old
-    ``out_dir`` go with it (a batch of runs, whose subdirectories are its own)."""
+    ``out_dir`` go with it (a batch of runs, whose subdirectories are its own).
+
+    Parameters
+    ----------
+    out_dir : str or os.PathLike
+        The ``--out`` directory.
+    command : str
+        The marker's text (the command's name).
+    force : bool
+        As ``check_out_dir``.
+    keep_nested : bool
+        Keep the output sets nested in the old ``out_dir``.
+    """
     check_out_dir(out_dir, force)
     dest = os.path.abspath(os.fspath(out_dir))
     parent = os.path.dirname(dest)
@@ -219,7 +257,15 @@ def _marker(path):
 
 def refuse_inputs_inside(out_dir, paths):
     """Exit 2 if an input file (scenario, overlay, capture) lies inside ``out_dir``: the
-    output set replaces ``out_dir`` whole and would delete it."""
+    output set replaces ``out_dir`` whole and would delete it.
+
+    Parameters
+    ----------
+    out_dir : str or os.PathLike
+        The ``--out`` directory.
+    paths : iterable of str or None
+        The input files (None entries ignored).
+    """
     d = os.path.realpath(os.fspath(out_dir)).rstrip(os.sep) + os.sep
     for p in paths:
         if p and os.path.realpath(os.fspath(p)).startswith(d):
@@ -335,7 +381,19 @@ IGNORED_KEYS = {
 
 def refuse_ignored(sc, names, command, why):
     """Raise ScenarioError (exit 2) if the resolved scenario ``sc`` sets any of ``names``
-    (``"section.key"``) to other than its default: ``command`` would ignore it, ``why``."""
+    (``"section.key"``) to other than its default: ``command`` would ignore it, ``why``.
+
+    Parameters
+    ----------
+    sc : dict
+        The resolved scenario.
+    names : iterable of str
+        ``"section.key"`` names (e.g. ``IGNORED_KEYS[command]``).
+    command : str
+        The command named in the message.
+    why : str
+        Why the command ignores them.
+    """
     defaults = {f.name: f.default for f in SCHEMA}
     for name in names:
         section, key = name.split(".", 1)

@@ -14,7 +14,15 @@ MAX_PLOT_POINTS = 2000
 def envelope(t, y, max_points=MAX_PLOT_POINTS):
     """``(t, y)`` decimated to at most ``max_points`` points keeping every bin's minimum and
     maximum (in time order), so peaks and ripple stay visible.  Short series are returned
-    unchanged."""
+    unchanged.
+
+    Parameters
+    ----------
+    t, y : array_like, shape (n,)
+        The series (``t`` in any unit).
+    max_points : int >= 2
+        Points kept at most.
+    """
     t = np.asarray(t)
     y = np.asarray(y)
     n = y.size
@@ -133,7 +141,20 @@ def bode_plot(f, curves, title, path, ylabel="magnitude [dB]"):
     """Bode plot: ``curves`` is a list of (label, complex response, style) sampled at ``f``,
     or (label, f_curve, h, style) for a curve with its own frequencies, or
     (label, f_curve, h, style, reliable) with a boolean mask: unreliable points are drawn
-    as hollow markers of the same colour, labelled as such."""
+    as hollow markers of the same colour, labelled as such.
+
+    Parameters
+    ----------
+    f : array_like
+        [Hz] The frequencies of the curves without their own.
+    curves : list of tuple
+        As above.
+    title : str
+    path : str
+        The PNG file written.
+    ylabel : str
+        The magnitude axis label.
+    """
     fig = new_figure(figsize=(9, 7))
     ax = fig.subplots(2, 1, sharex=True)
     for c in curves:
@@ -177,7 +198,18 @@ def bode_plot(f, curves, title, path, ylabel="magnitude [dB]"):
 
 
 def time_plot(series, title, path, ylabel, xlabel="time [ms]"):
-    """Overlay of (label, t [s], y, style) series."""
+    """Overlay of (label, t [s], y, style) series.
+
+    Parameters
+    ----------
+    series : list of tuple
+        ``(label, t [s], y, style)``.
+    title : str
+    path : str
+        The PNG file written.
+    ylabel, xlabel : str
+        Axis labels.
+    """
     fig = new_figure(figsize=(9, 4.5))
     ax = fig.subplots(1, 1)
     for label, t, y, style in series:

@@ -63,7 +63,15 @@ def write_peak_bytes(n_isr, n_samples):
     """Memory [bytes] ``write_vectors`` allocates beyond its arguments at most: the inputs
     converted to contiguous arrays (when they are not already), one CSV block (its columns
     stacked) and numpy's write buffer of at most 16 MiB per ``vectors.npz`` member with its
-    deflated copy, plus 1 MiB for the small files, the zip index and the row text."""
+    deflated copy, plus 1 MiB for the small files, the zip index and the row text.
+
+    Parameters
+    ----------
+    n_isr : int >= 0
+        ISRs of the set.
+    n_samples : int >= 1
+        ADC samples per ISR and channel.
+    """
     inputs = n_isr * (2 * n_samples * 4 + 4 + 8)
     n_cols = 1 + max(len(STATE_DTYPE.names), 2 + 2 * n_samples)
     block = min(n_isr, BLOCK_ROWS) * (n_cols + 1) * 8
@@ -216,6 +224,11 @@ def read_vectors(out_dir):
     ------
     ValueError
         If ``out_dir`` is not a vector set of this format and version.
+
+    Parameters
+    ----------
+    out_dir : str or os.PathLike
+        A vector set's directory.
     """
     out_dir = os.fspath(out_dir)
     try:

@@ -57,7 +57,15 @@ def _c_array(ctype, name, values, per_line=8):
 
 
 def example_source(compiled, label):
-    """The text of example_isr.c for a scenario's ``compiled`` firmware."""
+    """The text of example_isr.c for a scenario's ``compiled`` firmware.
+
+    Parameters
+    ----------
+    compiled : firmware_model.params.Compiled
+        The scenario's compiled firmware.
+    label : str
+        The scenario's name in the file's comment.
+    """
     p = compiled.params
     ref, atan_t, sin_t, q31, q15 = c_tables(compiled)
     params = ",\n".join(f"    .{name} = {_lit(p[name])}" for name in PARAM_DTYPE.names)
@@ -110,7 +118,17 @@ void rdc_sil_isr(void *state, const rdc_sil_in *in, rdc_sil_out *out)
 
 
 def write_header(dest, compiled=None, label="<default>"):
-    """Write ``dest/rdc_sil.h`` (and ``dest/example_isr.c`` if ``compiled`` is given)."""
+    """Write ``dest/rdc_sil.h`` (and ``dest/example_isr.c`` if ``compiled`` is given).
+
+    Parameters
+    ----------
+    dest : str
+        An existing directory.
+    compiled : firmware_model.params.Compiled or None
+        The scenario's compiled firmware (None: the header only).
+    label : str
+        The scenario's name in ``example_isr.c``.
+    """
     with open(os.path.join(dest, "rdc_sil.h"), "w") as f:
         f.write(HEADER.read_text())
     if compiled is not None:

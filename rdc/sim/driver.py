@@ -16,6 +16,7 @@ import numpy as np
 
 from firmware_model.reference import REF_STATE_DTYPE
 from firmware_model.registers import STATE_DTYPE
+from rdc.progress import Progress, shown
 from rdc.scenario import ScenarioError
 from rdc.sim import timeline as tl
 from rdc.sim.metrics import finish
@@ -70,18 +71,6 @@ class Result:
     wall_s: float
     extra: dict = field(default_factory=dict)
     metrics: dict = field(default_factory=dict)
-
-
-def _progress(done, total, t0, stream):
-    if stream is None:
-        return
-    frac = done / total
-    bar = "#" * int(frac * 30)
-    el = time.perf_counter() - t0
-    stream.write(f"\r  [{bar:<30}] {frac * 100:5.1f}%  {done}/{total} ISRs  {el:6.1f} s")
-    if done >= total:
-        stream.write("\n")
-    stream.flush()
 
 
 # Rows of the SI trace kept when run.record = false (nothing is written; the summary's
@@ -180,7 +169,7 @@ def run_chunks(model, step, progress=None):
     step : callable
         The backend: the numba kernel (``simulate``) or a C ISR (``rdc.sil.loop``).
     progress : file or None
-        A stream for a progress bar, or None.
+        A stream for the progress bar (``rdc.progress.Progress``), or None.
     """
     n = model.n_isr
     n_s = model.compiled.config.samples_per_isr
@@ -188,15 +177,16 @@ def run_chunks(model, step, progress=None):
     sigma = float(model.resolver["noise_v_rms"])
     t0 = time.perf_counter()
     done = 0
-    while done < n:
-        m = min(CHUNK, n - done)
-        if sigma > 0:
-            noise = rng.standard_normal((m, n_s, 2)) * sigma
-        else:
-            noise = np.zeros((m, n_s, 2))
-        step(done, m, noise)
-        done += m
-        _progress(done, n, t0, progress)
+    with Progress(n, "ISR", progress) as bar:
+        while done < n:
+            m = min(CHUNK, n - done)
+            if sigma > 0:
+                noise = rng.standard_normal((m, n_s, 2)) * sigma
+            else:
+                noise = np.zeros((m, n_s, 2))
+            step(done, m, noise)
+            done += m
+            bar.update(m)
     return time.perf_counter() - t0
 
 
@@ -260,11 +250,11 @@ def simulate(model, record_regs=True, progress=None, record_inputs=False):
 
 
 def progress_stream(n_isr):
-    """stderr for long runs on a terminal, else None.
+    """stderr for long runs (a bar is drawn there, ``rdc.progress``), else None.
 
     Parameters
     ----------
     n_isr : int >= 0
         ISRs of the run.
     """
-    return sys.stderr if (n_isr >= 4 * CHUNK and sys.stderr.isatty()) else None
+    return sys.stderr if (n_isr >= 4 * CHUNK and shown(sys.stderr)) else None
