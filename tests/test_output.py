@@ -264,3 +264,44 @@ def test_a_single_run_over_a_batch_keeps_none_of_its_runs(tmp_path):
         "summary.json",
         "trace.npz",
     ]
+
+
+# ---- the one JSON writer, CSV cell, non-finite rule and progress reporter ----------------
+
+
+def test_write_json_is_atomic_and_keeps_the_usual_mode(tmp_path):
+    path = tmp_path / "a.json"
+    output.write_json(path, {"x": np.float64(0.5), "n": np.int32(3), "v": np.arange(2)})
+    assert path.read_text() == '{\n  "x": 0.5,\n  "n": 3,\n  "v": [\n    0,\n    1\n  ]\n}\n'
+    umask = os.umask(0)
+    os.umask(umask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~umask
+    with pytest.raises(ValueError):  # non-finite: rdc.fmt.finite_or_none first
+        output.write_json(path, {"x": float("nan")})
+    assert path.read_text().startswith('{\n  "x": 0.5')  # the old file left whole
+    assert sorted(os.listdir(tmp_path)) == ["a.json"]  # no temporary left behind
+    output.write_json(path, [1], indent=1)
+    assert path.read_text() == "[\n 1\n]\n"
+
+
+def test_one_csv_cell_and_non_finite_rule():
+    from rdc.fmt import csv_cell, finite_or_none, fmt_metric
+
+    assert [csv_cell(v) for v in (None, True, 0.1, 3, "a")] == ["", "true", "0.1", "3", "a"]
+    inf = float("inf")
+    got = finite_or_none({"a": [1.0, inf, (float("nan"), 2)], "b": -inf, "c": "x"})
+    assert got == {"a": [1.0, None, [None, 2]], "b": None, "c": "x"}
+    assert [fmt_metric(None), fmt_metric(1 / 3, " s"), fmt_metric(7, "x")] == ["-", "0.3333 s", "7x"]
+
+
+def test_progress_is_quiet_off_a_terminal(capsys):
+    import io
+
+    from rdc.progress import Progress, shown
+
+    buf = io.StringIO()
+    assert not shown(buf) and not shown(None)
+    with Progress(10, "ISR", buf) as bar:
+        bar.update(4, "half")
+        bar.update(6)
+    assert buf.getvalue() == "" and capsys.readouterr() == ("", "")

@@ -35,6 +35,7 @@ from numba import njit
 
 from firmware_model.params import sample_offset
 from firmware_model.runner import run_firmware
+from rdc.io.output import refuse_inputs_inside
 from rdc.scenario import ScenarioError
 from rdc.sim.adc import adc_code
 
@@ -369,15 +370,8 @@ def write_capture(path, cap, wav_full_scale_v=8.0):
 
 def refuse_input_inside(path, out_dir):
     """The output set replaces ``out_dir`` whole: an input file inside it would be deleted
-    (exit 2 before anything runs)."""
-    d = os.path.realpath(out_dir)
-    f = os.path.realpath(path)
-    if f.startswith(d.rstrip(os.sep) + os.sep):
-        raise ScenarioError(
-            "--out",
-            str(out_dir),
-            f"a directory that does not hold the input {path} (the output replaces it whole)",
-        )
+    (exit 2 before anything runs; ``rdc.io.output.refuse_inputs_inside``, the one rule)."""
+    refuse_inputs_inside(out_dir, [path])
 
 
 def write_examples(out_dir, force=False):

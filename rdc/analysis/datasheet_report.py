@@ -11,6 +11,7 @@ from rdc import scenario as scn
 from rdc.analysis import ad2s1210
 from rdc.analysis import datasheet as ds
 from rdc.analysis import freqresp as fr
+from rdc.fmt import finite_or_none
 from rdc.io.output import check_out_dir, output_dir, write_json
 
 PARTS = (ad2s1210.PART,)
@@ -71,18 +72,7 @@ def build_datasheet(sc, compare=None, match=None, plan=ds.DEFAULT_PLAN, processe
         }
     out["runs"] = sum(s.runs for s in sheets.values())
     out["wall_s"] = time.perf_counter() - t0
-    return _finite(out), sheets
-
-
-def _finite(o):
-    """``o`` with every non-finite float replaced by None (JSON has no inf or NaN)."""
-    if isinstance(o, dict):
-        return {k: _finite(v) for k, v in o.items()}
-    if isinstance(o, list | tuple):
-        return [_finite(v) for v in o]
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    return o
+    return finite_or_none(out), sheets
 
 
 # --------------------------------------------------------------------------------------
