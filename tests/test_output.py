@@ -291,7 +291,8 @@ def test_one_csv_cell_and_non_finite_rule():
     inf = float("inf")
     got = finite_or_none({"a": [1.0, inf, (float("nan"), 2)], "b": -inf, "c": "x"})
     assert got == {"a": [1.0, None, [None, 2]], "b": None, "c": "x"}
-    assert [fmt_metric(None), fmt_metric(1 / 3, " s"), fmt_metric(7, "x")] == ["-", "0.3333 s", "7x"]
+    got = [fmt_metric(None), fmt_metric(1 / 3, " s"), fmt_metric(7, "x")]
+    assert got == ["-", "0.3333 s", "7x"]
 
 
 def test_progress_is_quiet_off_a_terminal(capsys):

@@ -14,9 +14,10 @@ import time
 import pytest
 
 from rdc.cli import main
-from rdc.exec.sweep import batches, read_results, run_sweep, scenario_toml
+from rdc.exec.sweep import run_sweep, scenario_toml
 from rdc.exec.sweep_run import METRIC_COLUMNS, metric_columns, run_scenario
 from rdc.exec.sweep_spec import SweepError, loads_sweep
+from rdc.exec.sweep_store import batches, read_results
 
 SMALL = """
 [sweep]

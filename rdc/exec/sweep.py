@@ -28,7 +28,7 @@ from rdc.exec.sweep_plot import default_figure
 from rdc.exec.sweep_run import selected_columns, sweep_rows
 from rdc.exec.sweep_spec import MAX_SCENARIOS, SweepError, load_sweep, validate_all
 from rdc.exec.sweep_store import (
-    _batch_path,
+    batch_path,
     batches,
     finished,
     open_store,
@@ -172,7 +172,7 @@ def run_sweep(
     bar = Progress(sweep.count, "scenario", progress, initial=len(rows), desc="sweep")
 
     def on_done(b, batch_rows):
-        write_json(_batch_path(out, *b), batch_rows, indent=1)
+        write_json(batch_path(out, *b), batch_rows, indent=1)
         rows.extend(batch_rows)
         bar.update(len(batch_rows))
 

@@ -46,7 +46,16 @@ def batches(count):
     return [(s, min(count, s + b)) for s in range(0, count, b)]
 
 
-def _batch_path(out, start, stop):
+def batch_path(out, start, stop):
+    """``DIR/batches/<start>-<stop>.json``, the file of one batch.
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        The sweep directory.
+    start, stop : int >= 0
+        The batch's scenario indices ``start .. stop - 1``.
+    """
     return Path(out) / "batches" / f"{start:09d}-{stop:09d}.json"
 
 
@@ -134,7 +143,7 @@ def finished(out, count):
     """
     done = {}
     for start, stop in batches(count):
-        p = _batch_path(out, start, stop)
+        p = batch_path(out, start, stop)
         if p.exists():
             try:
                 rows = json.loads(p.read_text())

@@ -36,37 +36,27 @@ def summarize(result):
     m = result.model
     sc = m.scenario
     tr = result.trace
-    c = m.compiled
-    n = m.n_isr
-    sim_s = n / sc["run"]["isr_hz"]
-    if "firmware_c" in result.extra:
-        return {
-            "scenario": sc,
-            "firmware": "c",
-            "firmware_c": result.extra["firmware_c"],
-            "metrics": dict(result.metrics),
-            "isr_count": n,
-            "recorded": int(tr["t"].size),
-            "columns": list(tr),
-            "latency_s": m.schedule["latency_s"],
-            "wall_s": result.wall_s,
-            "compile_s": result.extra.get("compile_s"),
-            "realtime_factor": sim_s / result.wall_s if result.wall_s > 0 else None,
-        }
+    sim_s = m.n_isr / sc["run"]["isr_hz"]
     # accumulated in the loop at full ISR rate: the same for every decimate and record
     metrics = dict(result.metrics)
-    st = result.fw_state
-    sat = {k: int(st[k]) for k in ("sat_adc", "sat_demod", "sat_vel", "sat_acc", "sat_cur")}
-    metrics["saturation"] = sat
-    faults = int(st["faults"])
-    metrics["faults"] = [name for bit, name in FAULT_NAMES.items() if faults & bit]
+    if "firmware_c" in result.extra:
+        head = {"firmware": "c", "firmware_c": result.extra["firmware_c"]}
+        middle = {"columns": list(tr)}
+    else:
+        st = result.fw_state
+        sat = {k: int(st[k]) for k in ("sat_adc", "sat_demod", "sat_vel", "sat_acc", "sat_cur")}
+        metrics["saturation"] = sat
+        faults = int(st["faults"])
+        metrics["faults"] = [name for bit, name in FAULT_NAMES.items() if faults & bit]
+        head = {"gains": m.compiled.gains}
+        middle = {"reference": "float" if m.reference else None}
     return {
         "scenario": sc,
-        "gains": c.gains,
+        **head,
         "metrics": metrics,
-        "isr_count": n,
+        "isr_count": m.n_isr,
         "recorded": int(tr["t"].size),
-        "reference": "float" if m.reference else None,
+        **middle,
         "latency_s": m.schedule["latency_s"],
         "wall_s": result.wall_s,
         "compile_s": result.extra.get("compile_s"),
