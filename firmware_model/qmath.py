@@ -35,12 +35,6 @@ INT16_MAX = 2**15 - 1
 INT32_MIN = -(2**31)
 INT32_MAX = 2**31 - 1
 
-# 1.0 in Q15 and Q31 (not representable; the scale factor of the format).
-Q15_ONE = 2**15
-Q31_ONE = 2**31
-# One full turn of a binary angle (2^32 counts per revolution).
-ANGLE_TURN = 2**32
-
 
 @njit(cache=True)
 def sat16(x):

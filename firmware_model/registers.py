@@ -33,9 +33,6 @@ import numpy as np
 VEL_LIMIT = 2**46
 ACC_LIMIT = 2**46
 
-# Fractional bits of the vel/acc registers and of the position fraction.
-RDC_FRAC_BITS = 16
-
 # Fault flag bits of STATE.faults (latched: the ISR sets, never clears).
 FAULT_AMP_LOW = 1  # sin^2 + cos^2 below threshold: loss of signal, broken wire
 FAULT_AMP_HIGH = 2  # sin^2 + cos^2 above threshold or an ADC sample at a rail
@@ -52,13 +49,11 @@ ERROR_ATAN2 = 0
 ERROR_CROSS = 1
 DEMOD_RECTIFY = 0  # one sample per ISR at the carrier peak/trough, sign rectified
 DEMOD_CORRELATE = 1  # N samples per ISR, synchronous correlation with the reference
-COMP_OFF = 0  # sin_res, cos_res go to the angle as demodulated
 COMP_ON = 1  # offsets, COS gain and quadrature corrected (firmware_model.compensation)
 
-# Largest demodulation reference table: M carrier phases x N samples per ISR (what the
-# registers and the C structs hold, and what check_params accepts).
+# Most carrier phases M of the demodulation reference table (M x N samples per ISR: what
+# the registers and the C structs hold, and what check_params accepts).
 MAX_PHASES = 64
-MAX_SAMPLES = 16
 # The ratios M = isr_hz / excitation_hz the parameter compiler writes: every ISR must see a
 # carrier peak (one sample) or half a carrier period (several samples).
 CARRIER_RATIOS = (1, 2)

@@ -31,8 +31,9 @@ Timeline of ISR period k (T = 1/isr_hz, offsets from t_k = k T)::
   current feedback and its command is discarded.
 
 The whole loop for a chunk of ISRs is one jitted function; the Python driver
-(``rdc.sim.driver``) builds its inputs, named records of fixed dtypes, in one place and
-only splits a run into chunks (progress display, bounded memory):
+(``rdc.sim.driver``; its inputs built by ``rdc.sim.model.kernel_inputs``) passes named
+records of fixed dtypes, built in one place, and only splits a run into chunks (progress
+display, bounded memory):
 
 * ``Firmware``: the register state and parameters (or the float twin's).
 * ``Plant``: the plant state vector, its ``PLANT_DTYPE`` parameters, the resolver's.
