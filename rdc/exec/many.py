@@ -11,12 +11,13 @@ loop, and each summary is bit-identical to simulating that scenario alone
 (``tests/test_many.py``).
 """
 
+from rdc.exec import sweep_run
 from rdc.exec.pool import cores, run_jobs
-from rdc.exec.sweep_run import run_scenario
 
 
 def _chunk_summaries(start, scenarios):
-    return [run_scenario(sc) for sc in scenarios]
+    # looked up at call time: the workers run the code of the call (tests/test_sweep.py)
+    return [sweep_run.run_scenario(sc) for sc in scenarios]
 
 
 def simulate_many(scenarios, processes=None, chunk=None):
