@@ -58,14 +58,15 @@ def test_name_clash_is_part_of_the_old_set(tmp_path, capsys):
     assert _temporaries(tmp_path) == []
 
 
-def test_an_earlier_set_without_marker_is_replaced(tmp_path):
-    """Sets written before the marker existed hold only names rdc-emu writes."""
+def test_a_set_without_marker_is_refused(tmp_path, capsys):
+    """Only the marker makes a directory an rdc-emu set, whatever names it holds."""
     out = tmp_path / "out"
     out.mkdir()
     for name in ("summary.json", "trace.npz", "plot.png"):
         (out / name).write_text("old")
-    assert main(["run", "--out", str(out), *SHORT, "--set", "run.record=false"]) == 0
-    assert sorted(os.listdir(out)) == [".rdc-emu", "summary.json"]
+    assert main(["run", "--out", str(out), *SHORT, "--set", "run.record=false"]) == 2
+    assert "--out" in _err_line(capsys)
+    assert sorted(os.listdir(out)) == ["plot.png", "summary.json", "trace.npz"]
 
 
 @pytest.mark.parametrize("which", ["empty", "dot", "cwd", "parent_of_cwd", "root", "home"])
@@ -142,17 +143,16 @@ def test_stale_temporaries_of_dead_processes_are_removed(tmp_path):
     dead = tmp_path / f".rdc-tmp-{_dead_pid()}-abc"
     dead_old = tmp_path / f".rdc-old-{_dead_pid()}-abc"
     alive = tmp_path / f".rdc-tmp-{os.getppid()}-abc"  # a live process's: kept
-    legacy = tmp_path / ".vectors-tmp-abc"  # an old version's, no pid: kept until a day old
-    ancient = tmp_path / ".vectors-tmp-old"
+    ancient = tmp_path / f".rdc-tmp-{os.getppid()}-old"  # a live process's, a day old
     foreign = tmp_path / ".rdc-tmpfoo"  # not our pattern: never touched
-    for d in (dead, dead_old, alive, legacy, ancient, foreign):
+    for d in (dead, dead_old, alive, ancient, foreign):
         d.mkdir()
         (d / "trace.npz").write_text("x")
     day_ago = time.time() - output.STALE_AGE_S - 60
     os.utime(ancient, (day_ago, day_ago))
     assert main(["run", "--out", str(tmp_path / "out"), *SHORT]) == 0
     left = sorted(os.listdir(tmp_path))
-    assert left == sorted(["out", alive.name, legacy.name, foreign.name])
+    assert left == sorted(["out", alive.name, foreign.name])
 
 
 def _start_run(out, *extra):
@@ -264,3 +264,45 @@ def test_a_single_run_over_a_batch_keeps_none_of_its_runs(tmp_path):
         "summary.json",
         "trace.npz",
     ]
+
+
+# ---- the one JSON writer, CSV cell, non-finite rule and progress reporter ----------------
+
+
+def test_write_json_is_atomic_and_keeps_the_usual_mode(tmp_path):
+    path = tmp_path / "a.json"
+    output.write_json(path, {"x": np.float64(0.5), "n": np.int32(3), "v": np.arange(2)})
+    assert path.read_text() == '{\n  "x": 0.5,\n  "n": 3,\n  "v": [\n    0,\n    1\n  ]\n}\n'
+    umask = os.umask(0)
+    os.umask(umask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~umask
+    with pytest.raises(ValueError):  # non-finite: rdc.fmt.finite_or_none first
+        output.write_json(path, {"x": float("nan")})
+    assert path.read_text().startswith('{\n  "x": 0.5')  # the old file left whole
+    assert sorted(os.listdir(tmp_path)) == ["a.json"]  # no temporary left behind
+    output.write_json(path, [1], indent=1)
+    assert path.read_text() == "[\n 1\n]\n"
+
+
+def test_one_csv_cell_and_non_finite_rule():
+    from rdc.fmt import csv_cell, finite_or_none, fmt_metric
+
+    assert [csv_cell(v) for v in (None, True, 0.1, 3, "a")] == ["", "true", "0.1", "3", "a"]
+    inf = float("inf")
+    got = finite_or_none({"a": [1.0, inf, (float("nan"), 2)], "b": -inf, "c": "x"})
+    assert got == {"a": [1.0, None, [None, 2]], "b": None, "c": "x"}
+    got = [fmt_metric(None), fmt_metric(1 / 3, " s"), fmt_metric(7, "x")]
+    assert got == ["-", "0.3333 s", "7x"]
+
+
+def test_progress_is_quiet_off_a_terminal(capsys):
+    import io
+
+    from rdc.progress import Progress, shown
+
+    buf = io.StringIO()
+    assert not shown(buf) and not shown(None)
+    with Progress(10, "ISR", buf) as bar:
+        bar.update(4, "half")
+        bar.update(6)
+    assert buf.getvalue() == "" and capsys.readouterr() == ("", "")

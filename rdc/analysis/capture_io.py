@@ -21,7 +21,7 @@ import wave
 import numpy as np
 
 from rdc.analysis.signals import wrap
-from rdc.io.output import check_out_dir, output_dir
+from rdc.io.output import check_out_dir, output_dir, refuse_inputs_inside
 from rdc.scenario import ScenarioError
 from rdc.scenario.schema import FIELDS
 
@@ -207,15 +207,8 @@ def write_capture(path, cap, wav_full_scale_v=8.0):
 
 def refuse_input_inside(path, out_dir):
     """The output set replaces ``out_dir`` whole: an input file inside it would be deleted
-    (exit 2 before anything runs)."""
-    d = os.path.realpath(out_dir)
-    f = os.path.realpath(path)
-    if f.startswith(d.rstrip(os.sep) + os.sep):
-        raise ScenarioError(
-            "--out",
-            str(out_dir),
-            f"a directory that does not hold the input {path} (the output replaces it whole)",
-        )
+    (exit 2 before anything runs; ``rdc.io.output.refuse_inputs_inside``, the one rule)."""
+    refuse_inputs_inside(out_dir, [path])
 
 
 def write_examples(out_dir, force=False):

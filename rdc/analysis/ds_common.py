@@ -15,7 +15,7 @@ from firmware_model.registers import VEL_LIMIT
 from rdc import scenario as scn
 from rdc.analysis import freqresp as fr
 from rdc.config import SETTLE_TAU, TEST_LAG_DEG
-from rdc.io.output import refuse_ignored
+from rdc.io.output import IGNORED_KEYS, refuse_ignored
 from rdc.scenario.schema import FIELDS
 from rdc.sim.driver import build, simulate
 from rdc.sim.pool import run_jobs
@@ -43,7 +43,7 @@ class Plan:
 QUICK = Plan(turn_s=0.25, seeds=2, bode_points=7, rate_tol=0.02, hold_s=0.01, window_s=0.03)
 
 
-_IGNORED_RUN = ("run.duration_s", "run.decimate", "run.record")
+_IGNORED_RUN = IGNORED_KEYS["datasheet"]
 
 
 def converter_scenario(sc):

@@ -34,7 +34,8 @@ import numpy as np
 from rdc import scenario as scn
 from rdc.analysis.signals import fit_phasor
 from rdc.config import MIN_MOTION_CODES, RELIABLE, rad_s_to_rpm
-from rdc.sim.driver import build, simulate
+from rdc.sil.loop import simulate
+from rdc.sim.driver import build
 
 RESPONSES = (
     "sensor-position",

@@ -358,4 +358,3 @@ def _dispatch(args):
         print(cordic_table())
         return 0
     return 2
-

@@ -1,4 +1,7 @@
-"""Many scenarios in one call, on all cores: the path batches and sweeps run on.
+"""Many scenarios in one call, on all cores, for scripts and benchmarks
+(``benches/bench_batch.py``); batches (``rdc.exec.batch``) and sweeps (``rdc.exec.sweep``)
+write files per scenario or per batch and call the process pool (``rdc.sim.pool``)
+themselves.
 
 ``simulate_many(scenarios)`` splits the resolved scenarios into chunks, runs each chunk
 in a worker process (``rdc.sim.pool``: forked, so the jitted loop is compiled or loaded once
@@ -8,13 +11,13 @@ loop, and each summary is bit-identical to simulating that scenario alone
 (``tests/test_many.py``).
 """
 
+from rdc.exec import sweep_run
 from rdc.sim.pool import cores, run_jobs
 
 
 def _chunk_summaries(start, scenarios):
-    from rdc.exec.sweep_run import run_scenario
-
-    return [run_scenario(sc) for sc in scenarios]
+    # looked up at call time: the workers run the code of the call (tests/test_sweep.py)
+    return [sweep_run.run_scenario(sc) for sc in scenarios]
 
 
 def simulate_many(scenarios, processes=None, chunk=None):
