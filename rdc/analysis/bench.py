@@ -1,4 +1,5 @@
-"""``rdc-emu bench [--json]``: this machine's throughput for the default scenario.
+"""What ``rdc-emu bench [--json]`` (``rdc.cli.bench``) measures: this machine's throughput
+for the default scenario.
 
 The firmware ISR alone (the numba runner over recorded inputs) and the default closed
 loop (plant, resolver, ADC and ISR; every register recorded, and with
@@ -7,8 +8,6 @@ ISRs per second, ns per ISR and the real-time factor at the scenario's ISR rate.
 full benchmark suite with the C twin and the peers is ``make bench`` (benches/).
 """
 
-import json
-import platform
 import time
 
 SECONDS = 2.0
@@ -55,22 +54,3 @@ def measure():
     quiet = build(scn.load(None, [f"run.duration_s={SECONDS}", "run.record=false"]))
     row("closed loop, run.record = false", _best(lambda: simulate(quiet, record_regs=False)))
     return rows
-
-
-def bench_command(as_json=False):
-    rows = measure()
-    if as_json:
-        print(
-            json.dumps(
-                {"machine": platform.processor() or platform.machine(), "results": rows}, indent=1
-            )
-        )
-        return 0
-    print(f"rdc-emu bench: default scenario, {SECONDS:g} s simulated, best of {ROUNDS}")
-    print(f"  {'':40} {'ISRs/s':>10} {'ns/ISR':>8} {'real time':>10}")
-    for r in rows:
-        print(
-            f"  {r['name']:40} {r['isr_per_s']:>10.3g} {r['ns_per_isr']:>8.0f} "
-            f"{r['realtime_factor']:>9.0f}x"
-        )
-    return 0

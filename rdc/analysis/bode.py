@@ -1,30 +1,14 @@
-"""``rdc-emu bode`` and ``rdc-emu tune``: measured frequency responses with analytic overlays."""
+"""What ``rdc-emu bode`` and ``rdc-emu tune`` (``rdc.cli.bode``, ``rdc.cli.tune``) measure
+with: the analytic overlays, the limits of a measurement and the settings they refuse."""
 
-import csv
 import math
-import os
 
 import numpy as np
 
 from rdc import scenario as scn
 from rdc.analysis import freqresp as fr
-from rdc.io.output import check_out_dir, output_dir, refuse_ignored, write_json
-from rdc.io.plots import bode_plot
+from rdc.io.output import refuse_ignored
 from rdc.scenario.schema import FIELDS
-from rdc.sim.driver import build
-
-
-def _bar(stream):
-    def show(done, total):
-        if stream is None:
-            return
-        n = int(30 * done / total)
-        stream.write(f"\r  [{'#' * n:<30}] {done}/{total} frequencies")
-        if done == total:
-            stream.write("\n")
-        stream.flush()
-
-    return show
 
 
 def analytic_overlays(sc, response, f, g):
@@ -63,10 +47,6 @@ def analytic_overlays(sc, response, f, g):
         )
         out.append((label, fr.velocity_estimate_model(sc, f, g, in_op)))
     return out
-
-
-def _f(v, spec=".4g", none="-"):
-    return none if v is None else format(v, spec)
 
 
 POINTS_MAX = 500
@@ -153,170 +133,3 @@ def refuse_ignored_settings(sc, response, command):
             reason=f"does not apply to {command} --response {response}: it measures the "
             "closed loop, which a prescribed motion would switch off",
         )
-
-
-def bode_command(
-    path,
-    response,
-    f_from,
-    f_to,
-    points,
-    out_dir,
-    overrides,
-    progress=None,
-    force=False,
-    yes=False,
-    firmware_c=None,
-    cflags="",
-):
-    sc = scn.load(path, overrides)
-    if response not in fr.RESPONSES:
-        raise scn.ScenarioError("--response", response, f"one of {', '.join(fr.RESPONSES)}")
-    if not (2 <= points <= POINTS_MAX):
-        raise scn.ScenarioError("--points", points, f"an integer in 2..{POINTS_MAX}")
-    nyquist = sc["run"]["isr_hz"] / 2
-    f_min = lowest_from_hz()
-    if not (math.isfinite(f_from) and f_min <= f_from < nyquist):
-        raise scn.ScenarioError(
-            "--from",
-            f_from,
-            f"a frequency in {f_min:.3g}..{nyquist:g} Hz (isr_hz/2, exclusive); below "
-            f"{f_min:.3g} Hz one dwell would last more than {MAX_DWELL_S:g} s",
-        )
-    if not (math.isfinite(f_to) and f_from < f_to < nyquist):
-        raise scn.ScenarioError(
-            "--to", f_to, f"a frequency above --from = {f_from:g} Hz and below {nyquist:g} Hz"
-        )
-    refuse_ignored_settings(sc, response, "bode")
-    check_out_dir(out_dir, force)
-    f = np.geomspace(f_from, f_to, points)
-    check_estimate(f, sc["run"]["isr_hz"], yes)
-    gains = build(sc).compiled.gains  # validates before measuring
-    firmware = None
-    if firmware_c is not None:  # a C ISR (rdc.sil) measured instead of the model
-        from rdc.sil.build import prepare
-
-        firmware = prepare(firmware_c[0], cflags, firmware_c[1])
-    r = fr.measure(sc, response, f, progress=_bar(progress), check=True, firmware=firmware)
-    h, ok = r["h"], r["reliable"]
-    info = {
-        "response": response,
-        "estimator": "sine dwell, least-squares fit per frequency; each point measured "
-        "again at half the excitation: reliable if the response changes by <= 25 % and the "
-        "rotor's oscillation spans >= 1 ADC code",
-        "f_hz": f.tolist(),
-        "mag_db": fr.db(h).tolist(),
-        "phase_deg": fr.phase_deg(h).tolist(),
-        "rel_change_at_half_excitation": r["rel_err"].tolist(),
-        "rotor_motion_adc_codes": r["motion_codes"].tolist(),
-        "reliable": ok.tolist(),
-    }
-    name = {"stiffness": "T_D / omega (dB re 1 Nm s/rad)"}.get(response, "measured (emulator)")
-    curves = [(name, f, h, "o-", ok)]
-    for label, ha in analytic_overlays(sc, response, f, gains):
-        curves.append((label, ha, "--"))
-        info.setdefault("analytic", {})[label] = {
-            "mag_db": fr.db(ha).tolist(),
-            "phase_deg": fr.phase_deg(ha).tolist(),
-        }
-    if response == "velocity-open":
-        fc, pm, gm = fr.margins(f, h, ok)
-        info.update(crossover_hz=fc, phase_margin_deg=pm, gain_margin_db=gm)
-    if "h2" in r:
-        info["td_est_over_td_mag_db"] = fr.db(r["h2"]).tolist()
-        info["td_est_over_td_phase_deg"] = fr.phase_deg(r["h2"]).tolist()
-        curves.append(("td_est / td (dB re 1)", f, r["h2"], "s-", ok))
-    if response.startswith("sensor") or response in ("velocity-closed", "velocity-estimate"):
-        info["minus_3db_hz"] = fr.minus_3db_hz(f[ok], h[ok]) if ok.sum() >= 2 else None
-    info["gains"] = gains
-    title = (
-        f"{response}: {sc['firmware']['rdc']} RDC, bandwidth {sc['firmware']['bandwidth_hz']:g} Hz"
-    )
-    if firmware is not None:
-        info["firmware_c"] = firmware.summary()
-        names = ", ".join(os.path.basename(p) for p in firmware.sources)
-        title = f"{response}: C firmware {names} (analytic overlays: the model's gains)"
-    with output_dir(out_dir, "bode", force) as tmp:
-        with open(os.path.join(tmp, "bode.csv"), "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(
-                ["f_hz", "mag_db", "phase_deg", "reliable"]
-                + (["h2_mag_db", "h2_phase_deg"] if "h2" in r else [])
-            )
-            for i in range(len(f)):
-                row = [
-                    f"{f[i]:.6g}",
-                    f"{info['mag_db'][i]:.6g}",
-                    f"{info['phase_deg'][i]:.6g}",
-                    int(ok[i]),
-                ]
-                if "h2" in r:
-                    row += [
-                        f"{info['td_est_over_td_mag_db'][i]:.6g}",
-                        f"{info['td_est_over_td_phase_deg'][i]:.6g}",
-                    ]
-                w.writerow(row)
-        write_json(os.path.join(tmp, "bode.json"), info)
-        ylabel = "magnitude [dB]" if response != "stiffness" else "magnitude [dB] (see legend)"
-        bode_plot(f, curves, title, os.path.join(tmp, "bode.png"), ylabel=ylabel)
-    print(f"rdc-emu bode {response} -> {out_dir}/")
-    for k in ("minus_3db_hz", "crossover_hz", "phase_margin_deg", "gain_margin_db"):
-        if k in info:
-            print(f"  {k:<18} {_f(info[k])}")
-    n_bad = int((~ok).sum())
-    if n_bad:
-        print(
-            f"  {n_bad} of {len(f)} points unreliable (quantisation-limited; hollow in the "
-            "plot, excluded from the margins)"
-        )
-    return 0
-
-
-def tune_command(path, phase_margin, out_dir, overrides, progress=None, force=False):
-    sc = scn.load(path, overrides)
-    if not (0 < phase_margin < 90):
-        raise scn.ScenarioError("--phase-margin", phase_margin, "0 < degrees < 90")
-    refuse_ignored_settings(sc, "velocity-open", "tune")
-    check_out_dir(out_dir, force)
-    gains = build(sc).compiled.gains  # validates before measuring
-    r = fr.tune_velocity_gain(sc, phase_margin, progress=_bar(progress))
-    keys = ("kvp", "crossover_hz", "phase_margin_deg", "measured", "analytic", "at_rest")
-    res = {k: r[k] for k in keys}
-    res["rdc"] = sc["firmware"]["rdc"]
-    res["velocity_kvi"] = sc["firmware"]["velocity_kvi"]
-    g = dict(gains)
-    g["velocity_kvp"] = r["kvp"]
-    la, _, _ = fr.velocity_loop_model(sc, r["f"], g)
-    with output_dir(out_dir, "tune", force) as tmp:
-        write_json(os.path.join(tmp, "tune.json"), res)
-        bode_plot(
-            r["f"],
-            [
-                ("open loop at the scenario's KVP", r["f"], r["L0"], "o-", r["reliable0"]),
-                (f"open loop at KVP = {r['kvp']:.4g} A s/rad", r["f"], r["L"], "s-", r["reliable"]),
-                ("analytic model at the tuned KVP", la, "--"),
-            ],
-            f"velocity open loop, {sc['firmware']['rdc']} RDC: tuned for "
-            f"{phase_margin:g} deg phase margin",
-            os.path.join(tmp, "tune.png"),
-        )
-    m, a, q = r["measured"], r["analytic"], r["at_rest"]
-    print(f"rdc-emu tune ({sc['firmware']['rdc']} RDC, phase margin {phase_margin:g} deg)")
-    print(
-        f"  velocity_kvp        {r['kvp']:.4g} A s/rad  (velocity_kvi {res['velocity_kvi']:g} 1/s)"
-    )
-    print(
-        f"  crossover           {r['crossover_hz']:.4g} Hz predicted, "
-        f"{_f(m['crossover_hz'])} Hz measured, {_f(a['crossover_hz'])} Hz analytic"
-    )
-    print(
-        f"  phase margin        {_f(m['phase_margin_deg'], '.3g')} deg measured, "
-        f"{_f(a['phase_margin_deg'], '.3g')} deg analytic"
-    )
-    gm_m = _f(m["gain_margin_db"], ".3g", f"not reached below {m['reliable_up_to_hz']:.4g} Hz")
-    print(f"  gain margin         {gm_m} (measured), {_f(a['gain_margin_db'], '.3g')} dB analytic")
-    print(
-        f"  at rest             speed noise {q['speed_noise_rpm_rms']:.3g} rpm rms, "
-        f"{q['current_limit_events']} ISRs at the current limit in 0.1 s"
-    )
-    return 0

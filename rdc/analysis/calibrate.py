@@ -23,7 +23,6 @@ new phase (the envelope scales by ``cos`` of the phase error).
 """
 
 import math
-import os
 
 import numpy as np
 
@@ -269,14 +268,18 @@ def estimate(sc, capture=None):
     return fit, settings, data
 
 
-def _toml(settings):
+def settings_toml(settings):
+    """``calibration.toml``: the estimated ``firmware.comp_*`` settings as an overlay."""
     lines = ["# rdc-emu calibrate: apply with  rdc-emu run SCENARIO --overlay calibration.toml"]
     lines.append("[firmware]")
     lines += [f"{k} = {float(v)!r}" for k, v in settings.items()]
     return "\n".join(lines) + "\n"
 
 
-def _figure(path, before, after, stats):
+def figure(path, before, after, stats):
+    """``calibration.png``: the envelope ellipse and the angle error before and after;
+    ``before``/``after``: ``(registers, trace, pole_pairs)``, ``stats``: their
+    :func:`angle_error_stats`."""
     from rdc.io.plots import new_figure
 
     fig = new_figure(figsize=(11, 5))
@@ -299,64 +302,3 @@ def _figure(path, before, after, stats):
     ax[1].legend()
     fig.tight_layout()
     fig.savefig(path, dpi=90)
-
-
-def calibrate_command(
-    path, out_dir, overrides=(), apply=False, capture=None, mapping="", scale=1.0, force=False
-):
-    """``rdc-emu calibrate [SCENARIO] --out DIR [--apply] [--capture FILE]``."""
-    from rdc.io.output import check_out_dir, output_dir, write_json
-
-    overrides = list(overrides)
-    base = scn.load(path, overrides)
-    cap = None
-    if capture is not None:
-        from rdc.analysis.capture import parse_map, read_capture
-
-        cap = read_capture(capture, parse_map(mapping), scale)
-        sc = scn.load(path, [*overrides, *neutral_overrides()])
-        from rdc.analysis.capture import refuse_input_inside
-
-        refuse_input_inside(capture, out_dir)
-    else:
-        sc = scn.load(path, [*overrides, *motion_overrides(base), *neutral_overrides()])
-    check_out_dir(out_dir, force)
-    fit, settings, data = estimate(sc, cap)
-    pp = sc["resolver"]["pole_pairs"]
-    report = {"estimates": fit, "firmware": settings, "source": capture or "scenario"}
-    before = after = None
-    if apply:
-        applied = scn.load(
-            path,
-            [*overrides, *([] if cap else motion_overrides(base))]
-            + [("firmware", k, v) for k, v in settings.items()],
-        )
-        data2 = measure(applied, cap)
-        skip = data[5]
-        if np.any(np.isfinite(data[1]["theta"])):
-            before = angle_error_stats(data[1], pp, skip)
-            after = angle_error_stats(data2[1], pp, skip)
-            report["angle_error_before"] = before
-            report["angle_error_after"] = after
-    with output_dir(out_dir, "calibrate", force) as tmp:
-        with open(os.path.join(tmp, "calibration.toml"), "w") as f:
-            f.write(_toml(settings))
-        write_json(os.path.join(tmp, "calibration.json"), report)
-        if before is not None:
-            _figure(
-                os.path.join(tmp, "calibration.png"),
-                (data[2], data[1], pp),
-                (data2[2], data2[1], pp),
-                (before, after),
-            )
-    print(f"rdc-emu calibrate -> {out_dir}/  calibration.toml, calibration.json")
-    for k, v in settings.items():
-        print(f"  firmware.{k} = {v:.6g}")
-    print(f"  fit residual {fit['residual_rms']:.3g} FS over {fit['points']} ISRs")
-    if before is not None:
-        print(
-            f"  angle error 1st / 2nd harmonic: {before['h1_arcmin']:.3g} / "
-            f"{before['h2_arcmin']:.3g} arcmin -> {after['h1_arcmin']:.3g} / "
-            f"{after['h2_arcmin']:.3g} arcmin (elec)"
-        )
-    return 0

@@ -11,7 +11,6 @@ from rdc import scenario as scn
 from rdc.analysis import ad2s1210
 from rdc.analysis import datasheet as ds
 from rdc.analysis import freqresp as fr
-from rdc.io.output import check_out_dir, output_dir, write_json
 
 PARTS = (ad2s1210.PART,)
 FIGURES = ("accuracy.png", "ramp.png", "steps.png", "bandwidth.png")
@@ -251,37 +250,3 @@ def write_figures(dest, obj, sheets):
     ax.set_title("position response (-3 dB bandwidth, peaking)")
     ax.legend(fontsize=7)
     fig.savefig(os.path.join(dest, "bandwidth.png"), dpi=110)
-
-
-# --------------------------------------------------------------------------------------
-# The command
-# --------------------------------------------------------------------------------------
-
-
-def datasheet_command(
-    path,
-    out_dir,
-    overrides,
-    compare=None,
-    match=None,
-    force=False,
-    plan=ds.DEFAULT_PLAN,
-    processes=None,
-):
-    """``rdc-emu datasheet [SCENARIO] --out DIR [--compare PART] [--match PART]``;
-    ``plan``, ``processes``: as :func:`rdc.analysis.datasheet.measure` (shorter runs for tests)."""
-    sc = scn.load(path, overrides)
-    _part("--compare", compare)
-    _part("--match", match)
-    ds.converter_scenario(sc)  # refusals before anything is measured
-    check_out_dir(out_dir, force)
-    obj, sheets = build_datasheet(sc, compare, match, plan, processes)
-    with output_dir(out_dir, "datasheet", force) as tmp:
-        with open(os.path.join(tmp, "datasheet.md"), "w") as fh:
-            fh.write(markdown(obj))
-        write_json(os.path.join(tmp, "datasheet.json"), obj)
-        write_figures(tmp, obj, sheets)
-    print(f"rdc-emu datasheet ({obj['title']}) -> {out_dir}/  ({obj['runs']} runs, "
-          f"{obj['wall_s']:.3g} s)\n")  # fmt: skip
-    print(table(obj))
-    return 0

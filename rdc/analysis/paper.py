@@ -1,4 +1,5 @@
-"""The paper's claims C1-C7 measured through the bit-accurate firmware, and ``rdc-emu paper``.
+"""The paper's claims C1-C7 measured through the bit-accurate firmware (``rdc-emu paper``:
+``rdc.cli.paper``).
 
 Every claim is a function returning a dict ``{id, claim, measured, threshold, passed,
 detail, figures}``; ``tests/test_paper.py`` asserts the same functions, so the
@@ -14,14 +15,11 @@ other settings list their overrides in ``SCENARIOS`` (the report's Scenarios sec
 
 import math
 import os
-import sys
-import time
 
 import numpy as np
 
 from rdc import scenario as scn
 from rdc.analysis import freqresp as fr
-from rdc.io.output import check_out_dir, output_dir, write_json
 from rdc.io.plots import bode_plot, time_plot
 from rdc.sim.driver import build, simulate
 from rdc.sim.metrics import step_metrics
@@ -448,40 +446,6 @@ def sensor_bodes(out_dir):
 
 
 CLAIMS = (claim_c1_c2, claim_c3, claim_c4, claim_c5, claim_c6, claim_c7)
-
-
-def run_paper(out_dir, stream=sys.stderr, force=False):
-    check_out_dir(out_dir, force)
-    results = []
-    t0 = time.perf_counter()
-    with output_dir(out_dir, "paper", force) as tmp:
-        for i, fn in enumerate(CLAIMS):
-            if stream:
-                stream.write(f"  [{i + 1}/{len(CLAIMS) + 1}] {fn.__doc__.splitlines()[0]}\n")
-                stream.flush()
-            r = fn(tmp)
-            results.extend(r if isinstance(r, tuple) else [r])
-        if stream:
-            stream.write(f"  [{len(CLAIMS) + 1}/{len(CLAIMS) + 1}] sensor-path Bode plots\n")
-        sensor_bodes(tmp)
-        wall = time.perf_counter() - t0
-        write_json(os.path.join(tmp, "paper.json"), {"claims": results, "wall_s": wall})
-        with open(os.path.join(tmp, "report.md"), "w") as fh:
-            fh.write(report_markdown(results, wall))
-    print(f"rdc-emu paper -> {out_dir}/")
-    for r in results:
-        print(f"  {r['id']}  {'PASS' if r['passed'] else 'FAIL'}  {_short(r['measured'])}")
-    return 0 if all(r["passed"] for r in results) else 1
-
-
-def _short(m):
-    parts = []
-    for k, v in m.items():
-        if isinstance(v, float):
-            parts.append(f"{k}={v:.4g}")
-        elif isinstance(v, (int, str)):
-            parts.append(f"{k}={v}")
-    return ", ".join(parts[:4])
 
 
 def _fmt(v):

@@ -2,51 +2,62 @@
 
 import os
 
-from rdc import scenario as scn
-from rdc.io.output import check_out_dir, output_dir
-from rdc.io.summary import print_table, simulate_scenario, write_run
+
+def add_parser(sub, parents):
+    p = sub.add_parser(
+        "run",
+        help="run a scenario (default: 200 rpm velocity step, observer)",
+        parents=[parents.settings, parents.out("out"), parents.firmware_c],
+    )
+    p.add_argument(
+        "scenario",
+        nargs="*",
+        help="scenario TOML file (default: built-in); several files or directories of "
+        "*.toml: each to DIR/<stem>/, plus DIR/summary.csv",
+    )
+    p.add_argument(
+        "--keep-going", action="store_true", help="several files: run the good ones, list the bad"
+    )
+    p.add_argument("--reference", choices=["float"], help="run the float twin of the firmware")
+    p.set_defaults(func=run)
 
 
-def run_command(
-    path, out_dir, overrides, reference, force=False, keep_going=False, firmware_c=None, cflags=""
-):
-    """``rdc-emu run [SCENARIO ...]``: one scenario into ``out_dir``, or several (files or
-    directories of ``*.toml``) into ``out_dir/<stem>/`` plus ``summary.csv``.
-    ``firmware_c``: ``(files, isr_timeout_s)`` of a C ISR to run instead of the model
-    (``rdc.sil``), one scenario only."""
-    if firmware_c is not None:
-        return _run_c(path, out_dir, overrides, reference, force, firmware_c, cflags)
-    if isinstance(path, list | tuple):
-        if len(path) > 1 or (len(path) == 1 and os.path.isdir(path[0])):
-            from rdc.exec.batch import run_files
+def run(args):
+    """``rdc-emu run [SCENARIO ...]``: one scenario into ``--out``, or several (files or
+    directories of ``*.toml``) into ``--out/<stem>/`` plus ``summary.csv``; with
+    ``--firmware-c`` a C ISR (``rdc.sil``) instead of the model, one scenario only."""
+    from rdc.cli import options
+    from rdc.errors import ScenarioError
+    from rdc.io.output import output_dir
+    from rdc.io.summary import print_table, simulate_scenario, write_run
 
-            return run_files(path, out_dir, overrides, reference, force, keep_going)
-        path = path[0] if path else None
-    sc = scn.load(path, overrides)
-    check_out_dir(out_dir, force)
-    model, result, summary = simulate_scenario(sc, reference == "float", path)
-    with output_dir(out_dir, "run", force) as tmp:
-        write_run(tmp, model, result, summary)
-    print_table(summary, out_dir)
-    return 0
+    paths = args.scenario
+    several = len(paths) > 1 or (len(paths) == 1 and os.path.isdir(paths[0]))
+    if args.firmware_c is not None:
+        if several:
+            raise ScenarioError(
+                "--firmware-c", " ".join(args.firmware_c), "one scenario file per run"
+            )
+        if args.reference:
+            raise ScenarioError("--reference", args.reference, "absent with --firmware-c")
+    elif several:
+        from rdc.exec.batch import run_files
 
-
-def _run_c(path, out_dir, overrides, reference, force, firmware_c, cflags):
-    from rdc.io.report_c import print_table_c
-    from rdc.sil.build import prepare
-
-    files, timeout_s = firmware_c
-    paths = list(path) if isinstance(path, list | tuple) else ([path] if path else [])
-    if len(paths) > 1 or (paths and os.path.isdir(paths[0])):
-        raise scn.ScenarioError("--firmware-c", " ".join(files), "one scenario file per run")
-    if reference:
-        raise scn.ScenarioError("--reference", reference, "absent with --firmware-c")
+        options.refuse_inputs_inside_out(args)
+        return run_files(
+            paths, args.out, options.overrides(args), args.reference, args.force, args.keep_going
+        )
     path = paths[0] if paths else None
-    sc = scn.load(path, overrides)
-    check_out_dir(out_dir, force)
-    firmware = prepare(files, cflags, timeout_s)
-    model, result, summary = simulate_scenario(sc, False, path, firmware)
-    with output_dir(out_dir, "run", force) as tmp:
+    s = options.setup(args, path=path)
+    model, result, summary = simulate_scenario(
+        s.scenario, args.reference == "float", path, s.firmware
+    )
+    with output_dir(args.out, "run", args.force) as tmp:
         write_run(tmp, model, result, summary)
-    print_table_c(summary, out_dir)
+    if s.firmware is not None:
+        from rdc.io.report_c import print_table_c
+
+        print_table_c(summary, args.out)
+    else:
+        print_table(summary, args.out)
     return 0

@@ -1,54 +1,117 @@
-"""The ``sweep`` and ``plot`` subcommands (argument parsing; ``rdc.cli`` adds them)."""
+"""``rdc-emu sweep``: every scenario of a sweep file (``rdc.exec.sweep``) into a resumable
+store, on all cores or a Dask cluster; or one row's complete scenario."""
+
+import sys
+import time
+
+OUT_HELP = (
+    "output directory (resumable store); required, except with --scenario INDEX "
+    "(then the positional is the sweep's DIR)"
+)
 
 
-def add_parsers(sub):
-    s = sub.add_parser(
+def add_parser(sub, parents):
+    p = sub.add_parser(
         "sweep",
         help="run a sweep file (grids x Monte Carlo) on all cores or a Dask cluster",
-        description="Run every scenario of SWEEP.toml into --out DIR (resumable), or print "
-        "one row's scenario: rdc-emu sweep DIR --scenario INDEX.",
+        description="Run every scenario of SWEEP.toml into --out DIR (resumable; --out is "
+        "required), or print one row's scenario: rdc-emu sweep DIR --scenario INDEX.",
+        parents=[
+            parents.out(None, help=OUT_HELP, force_help="replace a different sweep in --out"),
+            parents.firmware_c,
+        ],
     )
-    s.add_argument("target", metavar="SWEEP.toml|DIR", help="sweep file (or DIR with --scenario)")
-    s.add_argument("--out", help="output directory (resumable store)")
-    s.add_argument("--workers", type=int, help="a local Dask cluster of N worker processes")
-    s.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler tcp://..")
-    s.add_argument("--yes", action="store_true", help="allow more than 100,000 scenarios")
-    s.add_argument("--force", action="store_true", help="replace a different sweep in --out")
-    s.add_argument("--scenario", type=int, metavar="INDEX", help="print row INDEX's scenario")
-    from rdc.cli import _add_firmware_c
-
-    _add_firmware_c(s)
-    p = sub.add_parser("plot", help="plot a metric of a finished sweep (PNG)")
-    p.add_argument("dir", metavar="DIR", help="a sweep's output directory")
-    p.add_argument("--metric", required=True, metavar="M")
-    p.add_argument("--x", metavar="AXIS")
-    p.add_argument("--y", metavar="AXIS")
-    p.add_argument("--where", action="append", default=[], metavar="AXIS=VALUE")
-    p.add_argument("--agg", default="mean", choices=("mean", "max", "p95"))
-    p.add_argument("--bins", type=int, help="two random axes: heat map of N x N bins")
-    p.add_argument("--png", metavar="FILE", help="output file (default DIR/plot-<metric>...png)")
+    p.add_argument("target", metavar="SWEEP.toml|DIR", help="sweep file (or DIR with --scenario)")
+    p.add_argument("--workers", type=int, help="a local Dask cluster of N worker processes")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler tcp://..")
+    p.add_argument("--yes", action="store_true", help="allow more than 100,000 scenarios")
+    p.add_argument(
+        "--scenario", dest="index", type=int, metavar="INDEX", help="print row INDEX's scenario"
+    )
+    p.set_defaults(func=run)
 
 
-def dispatch(args):
-    """Run the parsed ``sweep``/``plot`` command; None if it is neither."""
-    if args.command == "sweep":
-        from rdc.exec.sweep import sweep_command
+def _check(args):
+    """Load the sweep file; refuse a Dask cluster with --firmware-c.  The sweep."""
+    from rdc.errors import SweepError
+    from rdc.exec.sweep_spec import load_sweep
 
-        return sweep_command(
-            args.target,
-            args.out,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            yes=args.yes,
-            force=args.force,
-            index=args.scenario,
-            firmware_c=None if args.firmware_c is None else (args.firmware_c, args.isr_timeout),
-            cflags=args.cflags,
-        )
-    if args.command == "plot":
-        from rdc.exec.sweep_plot import plot_command
+    def check(s):
+        sweep = load_sweep(args.target)
+        if args.firmware_c is not None and (args.workers or args.scheduler):
+            raise SweepError(
+                "--workers" if args.workers else "--scheduler",
+                args.workers or args.scheduler,
+                "absent with --firmware-c",
+                "--firmware-c runs on the local process pool only (the library is in this "
+                "machine's cache and each run forks its own child process)",
+            )
+        return sweep
 
-        return plot_command(
-            args.dir, args.metric, args.x, args.y, args.where, args.agg, args.png, args.bins
-        )
-    return None
+    return check
+
+
+def run(args):
+    """``rdc-emu sweep SWEEP.toml --out DIR`` or ``rdc-emu sweep DIR --scenario INDEX``."""
+    from rdc.cli import options
+    from rdc.errors import SweepError
+    from rdc.exec.pool import cores
+    from rdc.exec.sweep import print_scenario, run_sweep
+
+    if args.index is not None:
+        sys.stdout.write(print_scenario(args.target, args.index))
+        return 0
+    out, workers, scheduler = args.out, args.workers, args.scheduler
+    if out is None:
+        raise SweepError("--out", None, "an output directory for the sweep")
+    # --out is the sweep's own resumable store (rdc.exec.sweep.open_store), not an output set
+    s = options.setup(args, _check(args), load=False, out=False)
+    sweep = s.checked
+    if s.firmware is not None:
+        sweep.firmware = s.firmware
+    where = (
+        f"Dask scheduler {scheduler}"
+        if scheduler
+        else f"a local Dask cluster of {workers} workers"
+        if workers
+        else f"{cores()} local processes"
+    )
+    print(
+        f"rdc-emu sweep: {sweep.count} scenarios ({sweep.grid_size} grid points x "
+        f"{sweep.samples} samples) on {where} -> {out}/",
+        file=sys.stderr,
+    )
+    t0 = time.perf_counter()
+    table = run_sweep(
+        sweep,
+        out,
+        workers=workers,
+        scheduler=scheduler,
+        yes=args.yes,
+        force=args.force,
+        progress=sys.stderr,
+    )
+    wall = time.perf_counter() - t0
+    print_table(table, sweep, out, wall)
+    return 0
+
+
+def print_table(table, sweep, out, wall):
+    """The finished sweep's metrics: min, mean, max and missing count per column."""
+    from rdc.exec.sweep_run import selected_columns
+
+    cols = [c for c in selected_columns(sweep.metrics) if c != "faults"]
+    print(f"rdc-emu sweep -> {out}/  ({table.num_rows} scenarios, {wall:.1f} s)")
+    w = max([len(c) for c in cols] + [6])
+    print(f"  {'metric':<{w}}  {'min':>11} {'mean':>11} {'max':>11}  missing")
+    for c in cols:
+        vals = [v for v in table.column(c).to_pylist() if v is not None]
+        miss = table.num_rows - len(vals)
+        if vals:
+            mean = sum(vals) / len(vals)
+            print(f"  {c:<{w}}  {min(vals):>11.4g} {mean:>11.4g} {max(vals):>11.4g}  {miss}")
+        else:
+            print(f"  {c:<{w}}  {'-':>11} {'-':>11} {'-':>11}  {miss}")
+    if "faults" in table.column_names:
+        n_f = sum(1 for v in table.column("faults").to_pylist() if v)
+        print(f"  scenarios with faults: {n_f}")

@@ -24,15 +24,14 @@ import json
 import math
 import os
 import shutil
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 from rdc import __version__
 from rdc import scenario as scn
-from rdc.exec.pool import cores, run_jobs
-from rdc.exec.sweep_spec import MAX_SCENARIOS, SweepError, load_sweep, loads_sweep
+from rdc.exec.pool import run_jobs
+from rdc.exec.sweep_spec import MAX_SCENARIOS, SweepError, loads_sweep
 
 MARKER = ".rdc-emu-sweep"
 INSTALL_CLUSTER = "pip install 'rdc-emu[cluster]' (dask[distributed])"
@@ -393,81 +392,3 @@ def print_scenario(out, index):
 def scenario_toml(sc):
     """A resolved scenario as a complete TOML file (loading it gives ``sc`` back)."""
     return scn.dumps(sc, header="rdc-emu scenario (complete: every key resolved)")
-
-
-def sweep_command(
-    target,
-    out,
-    workers=None,
-    scheduler=None,
-    yes=False,
-    force=False,
-    index=None,
-    firmware_c=None,
-    cflags="",
-):
-    """CLI: ``rdc-emu sweep SWEEP.toml --out DIR`` or ``rdc-emu sweep DIR --scenario I``.
-    ``firmware_c``: ``(files, isr_timeout_s)`` of a C ISR run instead of the model."""
-    if index is not None:
-        sys.stdout.write(print_scenario(target, index))
-        return 0
-    if out is None:
-        raise SweepError("--out", None, "an output directory for the sweep")
-    sweep = load_sweep(target)
-    if firmware_c is not None:
-        if workers or scheduler:
-            raise SweepError(
-                "--workers" if workers else "--scheduler",
-                workers or scheduler,
-                "absent with --firmware-c",
-                "--firmware-c runs on the local process pool only (the library is in this "
-                "machine's cache and each run forks its own child process)",
-            )
-        from rdc.sil.build import prepare
-
-        sweep.firmware = prepare(firmware_c[0], cflags, firmware_c[1])
-    where = (
-        f"Dask scheduler {scheduler}"
-        if scheduler
-        else f"a local Dask cluster of {workers} workers"
-        if workers
-        else f"{cores()} local processes"
-    )
-    print(
-        f"rdc-emu sweep: {sweep.count} scenarios ({sweep.grid_size} grid points x "
-        f"{sweep.samples} samples) on {where} -> {out}/",
-        file=sys.stderr,
-    )
-    t0 = time.perf_counter()
-    table = run_sweep(
-        sweep,
-        out,
-        workers=workers,
-        scheduler=scheduler,
-        yes=yes,
-        force=force,
-        progress=sys.stderr,
-    )
-    wall = time.perf_counter() - t0
-    _print_table(table, sweep, out, wall)
-    return 0
-
-
-def _print_table(table, sweep, out, wall):
-    from rdc.exec.sweep_run import selected_columns
-
-    cols = [c for c in selected_columns(sweep.metrics) if c != "faults"]
-    print(f"rdc-emu sweep -> {out}/  ({table.num_rows} scenarios, {wall:.1f} s)")
-    w = max([len(c) for c in cols] + [6])
-    print(f"  {'metric':<{w}}  {'min':>11} {'mean':>11} {'max':>11}  missing")
-    for c in cols:
-        vals = [v for v in table.column(c).to_pylist() if v is not None]
-        miss = table.num_rows - len(vals)
-        if vals:
-            mean = sum(vals) / len(vals)
-            print(f"  {c:<{w}}  {min(vals):>11.4g} {mean:>11.4g} {max(vals):>11.4g}  {miss}")
-        else:
-            print(f"  {c:<{w}}  {'-':>11} {'-':>11} {'-':>11}  {miss}")
-    if "faults" in table.column_names:
-        n_f = sum(1 for v in table.column("faults").to_pylist() if v)
-        print(f"  scenarios with faults: {n_f}")

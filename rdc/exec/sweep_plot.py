@@ -251,27 +251,3 @@ def default_figure(out, sweep, table):
     else:
         x, y = rnd[0], (rnd[1] if len(rnd) > 1 else None)
     return plot_results(sweep, table, metric, x, y, path=Path(out) / "sweep.png")
-
-
-def plot_command(out, metric, x=None, y=None, where=(), agg="mean", png=None, bins=None):
-    """CLI: ``rdc-emu plot DIR --metric M [--x AXIS] [--y AXIS] [--where AXIS=VALUE ...]``."""
-    from rdc.exec.sweep import read_results, sweep_from_dir
-
-    sweep = sweep_from_dir(out)
-    table = read_results(out)
-    if png is not None:
-        parent = Path(png).resolve().parent
-        if Path(png).suffix.lower() != ".png" or not parent.is_dir():
-            state = "exists" if parent.is_dir() else "does not exist"
-            raise SweepError(
-                "--png",
-                png,
-                "a .png file name in an existing directory",
-                f"must be a .png file in an existing directory ({parent} {state})",
-            )
-    parts = [metric, x, y, *where, agg if agg != "mean" else None, f"bins{bins}" if bins else None]
-    tag = "-".join(str(k) for k in parts if k).replace(".", "_").replace("=", "_").replace("/", "_")
-    path = Path(png) if png else Path(out) / f"plot-{tag}.png"
-    p = plot_results(sweep, table, metric, x, y, where, agg, path, bins=bins)
-    print(f"rdc-emu plot -> {p}")
-    return 0

@@ -250,7 +250,7 @@ def read_vectors(out_dir):
 
 
 def peak_bytes(model):
-    """Memory [bytes] ``vectors_command`` needs at its peak for ``model``: the larger of
+    """Memory [bytes] ``rdc-emu vectors`` needs at its peak for ``model``: the larger of
     simulating (the SI trace, stored once: its columns are views; every register, the
     inputs, a chunk of noise) and writing (registers and inputs, then
     ``write_peak_bytes``; the SI trace is freed before).  It must stay >= the real peak:
@@ -264,53 +264,3 @@ def peak_bytes(model):
     trace = n * len(tl.TRACE_COLUMNS) * 8
     noise = 2 * min(n, CHUNK) * n_s * 2 * 8  # a chunk of noise and its scaled copy
     return kept + max(trace + noise, write_peak_bytes(n, n_s))
-
-
-# Keys vectors sets itself: every ISR is a vector, and every register is recorded.
-_IGNORED = ("run.decimate", "run.record")
-
-
-def vectors_command(path, out_dir, overrides, force=False):
-    """``rdc-emu vectors``: run the scenario closed loop (fixed point), record the firmware's
-    inputs and registers of every ISR, and write the vector set to ``out_dir``.
-
-    Checked before simulating: ``--out`` (the output rule of ``rdc.io.output``), keys vectors
-    would ignore (``run.decimate``, ``run.record``: refused unless default) and the memory
-    the run needs (``peak_bytes`` against ``simulate.MEMORY_LIMIT_BYTES``)."""
-    from rdc import scenario as scn
-    from rdc.io.output import check_out_dir, refuse_ignored
-    from rdc.sim.driver import MEMORY_LIMIT_BYTES, build, progress_stream, simulate
-
-    sc = scn.load(path, overrides)
-    refuse_ignored(sc, _IGNORED, "vectors", "it records every register of every ISR")
-    check_out_dir(out_dir, force)
-    model = build(sc)
-    need = peak_bytes(model)
-    if need > MEMORY_LIMIT_BYTES:
-        raise scn.ScenarioError(
-            "run.duration_s",
-            sc["run"]["duration_s"],
-            f"a vector set that fits in {MEMORY_LIMIT_BYTES / 2**30:g} GiB while written "
-            f"(this one needs {need / 2**30:.3g} GiB for {model.n_isr} ISRs): shorten the run",
-        )
-    res = simulate(
-        model, record_regs=True, progress=progress_stream(model.n_isr), record_inputs=True
-    )
-    ins = res.extra["inputs"]
-    res.trace.clear()  # the SI trace is not part of a vector set: free it before writing
-    write_vectors(
-        out_dir,
-        model.compiled,
-        ins["adc_sin"],
-        ins["adc_cos"],
-        ins["i_fb"],
-        ins["v_cmd"],
-        res.regs,
-        force=force,
-    )
-    print(
-        f"rdc-emu vectors -> {out_dir}/  ({model.n_isr} ISRs, "
-        f"{len(STATE_DTYPE.names)} registers each)"
-    )
-    print(f"  replay against the C twin:  make replay && build/replay {out_dir}")
-    return 0

@@ -116,20 +116,3 @@ def write_header(dest, compiled=None, label="<default>"):
     if compiled is not None:
         with open(os.path.join(dest, "example_isr.c"), "w") as f:
             f.write(example_source(compiled, label))
-
-
-def header_command(path, out_dir, overrides, force=False):
-    """``rdc-emu sil-header [SCENARIO] --out DIR``: rdc_sil.h and the scenario's
-    example_isr.c into DIR (the output rule of ``rdc.io.output``)."""
-    from rdc import scenario as scn
-    from rdc.io.output import check_out_dir, output_dir
-    from rdc.sim.driver import build
-
-    sc = scn.load(path, overrides)
-    check_out_dir(out_dir, force)
-    model = build(sc)
-    with output_dir(out_dir, "sil-header", force) as tmp:
-        write_header(tmp, model.compiled, path or "<default>")
-    print(f"rdc-emu sil-header -> {out_dir}/rdc_sil.h, {out_dir}/example_isr.c")
-    print(f"  rdc-emu run {path or ''} --firmware-c {out_dir}/example_isr.c".replace("  --", " --"))
-    return 0

@@ -1,0 +1,103 @@
+"""``rdc-emu calibrate``: estimate the resolver compensation (``rdc.analysis.calibrate``)
+from the envelope ellipse of a run or a capture, into ``calibration.toml`` (an overlay for
+``--overlay``), ``calibration.json`` and with ``--apply`` ``calibration.png``."""
+
+import os
+
+
+def add_parser(sub, parents):
+    p = sub.add_parser(
+        "calibrate",
+        help="estimate the resolver compensation (envelope ellipse)",
+        parents=[parents.scenario, parents.out("out/calibrate")],
+    )
+    p.add_argument("--apply", action="store_true", help="re-run compensated; error before/after")
+    p.add_argument("--capture", metavar="FILE", help="calibrate from a capture (rdc-emu capture)")
+    p.add_argument(
+        "--map",
+        default="",
+        metavar="sin=NAME,...",
+        help="capture column names, e.g. sin=ch1,cos=ch2 (default: t, sin, cos, excitation, angle)",
+    )
+    p.add_argument(
+        "--scale",
+        type=float,
+        default=1.0,
+        metavar="V_PER_UNIT",
+        help="volts per unit of the capture's SIN, COS and excitation values (1)",
+    )
+    p.set_defaults(func=run)
+
+
+def _check(args):
+    """Read the capture (if any) and load the scenario calibrated on: ``(sc, capture)``."""
+    from rdc import scenario as scn
+    from rdc.analysis import calibrate as cal
+
+    def check(s):
+        path, ovr = args.scenario, s.overrides
+        if args.capture is not None:
+            from rdc.analysis.capture import parse_map, read_capture, refuse_input_inside
+
+            cap = read_capture(args.capture, parse_map(args.map), args.scale)
+            sc = scn.load(path, [*ovr, *cal.neutral_overrides()])
+            refuse_input_inside(args.capture, args.out)
+            return sc, cap
+        sc = scn.load(path, [*ovr, *cal.motion_overrides(s.scenario), *cal.neutral_overrides()])
+        return sc, None
+
+    return check
+
+
+def run(args):
+    """``rdc-emu calibrate [SCENARIO] --out DIR [--apply] [--capture FILE]``."""
+    import numpy as np  # imported when the command runs, not for --help
+
+    from rdc import scenario as scn
+    from rdc.analysis import calibrate as cal
+    from rdc.cli import options
+    from rdc.io.output import output_dir, write_json
+
+    path, out_dir, capture = args.scenario, args.out, args.capture
+    s = options.setup(args, _check(args))
+    overrides = s.overrides
+    sc, cap = s.checked
+    fit, settings, data = cal.estimate(sc, cap)
+    pp = sc["resolver"]["pole_pairs"]
+    report = {"estimates": fit, "firmware": settings, "source": capture or "scenario"}
+    before = after = None
+    if args.apply:
+        applied = scn.load(
+            path,
+            [*overrides, *([] if cap else cal.motion_overrides(s.scenario))]
+            + [("firmware", k, v) for k, v in settings.items()],
+        )
+        data2 = cal.measure(applied, cap)
+        skip = data[5]
+        if np.any(np.isfinite(data[1]["theta"])):
+            before = cal.angle_error_stats(data[1], pp, skip)
+            after = cal.angle_error_stats(data2[1], pp, skip)
+            report["angle_error_before"] = before
+            report["angle_error_after"] = after
+    with output_dir(out_dir, "calibrate", args.force) as tmp:
+        with open(os.path.join(tmp, "calibration.toml"), "w") as f:
+            f.write(cal.settings_toml(settings))
+        write_json(os.path.join(tmp, "calibration.json"), report)
+        if before is not None:
+            cal.figure(
+                os.path.join(tmp, "calibration.png"),
+                (data[2], data[1], pp),
+                (data2[2], data2[1], pp),
+                (before, after),
+            )
+    print(f"rdc-emu calibrate -> {out_dir}/  calibration.toml, calibration.json")
+    for k, v in settings.items():
+        print(f"  firmware.{k} = {v:.6g}")
+    print(f"  fit residual {fit['residual_rms']:.3g} FS over {fit['points']} ISRs")
+    if before is not None:
+        print(
+            f"  angle error 1st / 2nd harmonic: {before['h1_arcmin']:.3g} / "
+            f"{before['h2_arcmin']:.3g} arcmin -> {after['h1_arcmin']:.3g} / "
+            f"{after['h2_arcmin']:.3g} arcmin (elec)"
+        )
+    return 0
