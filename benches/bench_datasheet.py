@@ -3,16 +3,24 @@
 2-core machine.  No assertions on speed.
 """
 
-from rdc.analysis.datasheet_report import datasheet_command
+from rdc.cli import datasheet
+from rdc.cli.parser import parse_args
+
+
+def _sheet(out, compare=None, match=None):
+    argv = ["datasheet", "--out", str(out)]
+    argv += ["--compare", compare] if compare else []
+    argv += ["--match", match] if match else []
+    return datasheet.run(parse_args(argv))
 
 
 def _bench(benchmark, tmp_path, **kw):
-    datasheet_command(None, str(tmp_path / "warm"), [], **kw)  # compile / load the caches
+    _sheet(tmp_path / "warm", **kw)  # compile / load the caches
     n = [0]
 
     def go():
         n[0] += 1
-        return datasheet_command(None, str(tmp_path / f"d{n[0]}"), [], **kw)
+        return _sheet(tmp_path / f"d{n[0]}", **kw)
 
     benchmark.pedantic(go, rounds=2, iterations=1)
     benchmark.extra_info["wall_s"] = benchmark.stats.stats.mean

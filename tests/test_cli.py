@@ -5,6 +5,7 @@ kernels are already loaded); a few run ``python -m rdc.cli`` in a subprocess for
 exit codes.  Runs are 20-50 ms of simulated time.
 """
 
+import argparse
 import json
 import os
 import subprocess
@@ -16,6 +17,7 @@ import pytest
 from firmware_model.registers import STATE_DTYPE
 from rdc import __version__
 from rdc.cli import main
+from rdc.cli.parser import build_parser
 from rdc.scenario import loads
 from rdc.sim import timeline
 from rdc.sim.driver import build, simulate
@@ -58,9 +60,91 @@ def test_help_and_version_exit_0():
     assert r.returncode == 0 and "--set" in r.stdout and "--reference" in r.stdout
 
 
-def test_no_command_prints_help(capsys):
-    assert main([]) == 0
-    assert "COMMAND" in capsys.readouterr().out
+def test_no_command_prints_usage_and_exits_2(capsys):
+    with pytest.raises(SystemExit) as e:
+        main([])
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("usage: rdc-emu") and "required: COMMAND" in err
+    r = _cli()
+    assert r.returncode == 2 and r.stderr.startswith("usage: rdc-emu") and r.stdout == ""
+
+
+def _subparsers():
+    """``{command: its argparse parser}`` of the whole ``rdc-emu`` tree."""
+    top = build_parser()
+    (sub,) = [a for a in top._actions if isinstance(a, argparse._SubParsersAction)]
+    return top, sub.choices
+
+
+def test_every_option_of_every_command_has_help():
+    top, commands = _subparsers()
+    assert set(commands) == {
+        "run", "bode", "tune", "vectors", "calibrate", "capture", "paper", "datasheet",
+        "sweep", "plot", "sil-header", "bench", "defaults", "cordic-table",
+    }  # fmt: skip
+    missing = []
+    for name, p in [("rdc-emu", top), *commands.items()]:
+        for a in p._actions:
+            if isinstance(a, argparse._SubParsersAction):
+                continue
+            text = a.help if isinstance(a.help, str) else ""
+            if a.help == argparse.SUPPRESS or not text.strip():
+                missing.append(f"{name} {a.option_strings or a.dest}")
+        assert p.get_default("func") is not None or name == "rdc-emu", name
+    assert missing == []
+
+
+def test_firmware_c_only_on_the_commands_that_run_it():
+    _, commands = _subparsers()
+    taking = {n for n, p in commands.items() if "--firmware-c" in p._option_string_actions}
+    assert taking == {"run", "bode", "sweep"}
+    for n, p in commands.items():
+        has = {o for o in ("--cflags", "--isr-timeout") if o in p._option_string_actions}
+        assert has == ({"--cflags", "--isr-timeout"} if n in taking else set()), n
+
+
+def test_shared_options_everywhere_a_scenario_is_read():
+    _, commands = _subparsers()
+    for n in ("run", "bode", "tune", "vectors", "calibrate", "capture", "datasheet", "sil-header"):
+        opts = commands[n]._option_string_actions
+        assert {"--set", "--overlay", "--out", "--force"} <= set(opts), n
+        assert commands[n].get_default("out").startswith("out"), n
+
+
+def test_sweep_help_says_out_is_required(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["sweep", "--help"])
+    assert e.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--out DIR" in text and "required" in text
+
+
+def test_tune_vectors_paper_refuse_firmware_c_with_exit_2(capsys):
+    for argv in (["tune", "--phase-margin", "45"], ["vectors"], ["paper"]):
+        with pytest.raises(SystemExit) as e:
+            main([*argv, "--firmware-c", "isr.c"])
+        assert e.value.code == 2
+        assert "unrecognized arguments: --firmware-c" in capsys.readouterr().err
+
+
+def test_plot_aggregations_are_the_plotters():
+    from rdc.cli import plot
+    from rdc.exec import sweep_plot
+
+    assert plot.AGGREGATIONS == sweep_plot.AGGREGATIONS
+
+
+def test_parser_and_help_load_no_heavy_library():
+    """Building the whole parser (``rdc-emu --help``) imports no numba, numpy, matplotlib:
+    the commands import their work when they run."""
+    code = (
+        "import sys; from rdc.cli.parser import build_parser; build_parser(); "
+        "print(' '.join(sorted(sys.modules)))"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    loaded = {m.split(".")[0] for m in r.stdout.split()}
+    assert not loaded & {"numba", "numpy", "matplotlib", "scipy", "control", "pyarrow"}
 
 
 # ---- a run and what it writes -----------------------------------------------------------

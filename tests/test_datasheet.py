@@ -11,8 +11,10 @@ import pytest
 from rdc import scenario as scn
 from rdc.analysis import ad2s1210
 from rdc.analysis import datasheet as ds
-from rdc.analysis.datasheet_report import datasheet_command, fmt
+from rdc.analysis.datasheet_report import fmt
+from rdc.cli import datasheet as datasheet_cli
 from rdc.cli import main
+from rdc.cli.parser import parse_args
 
 PLAN = ds.QUICK
 TRAD = ["firmware.rdc=traditional"]
@@ -223,7 +225,8 @@ def test_command_writes_the_sheet(tmp_path, capsys):
     """--match (implies the compare column): the files, the figure keys with value and
     conditions in each column, the table on stdout."""
     out = tmp_path / "sheet"
-    rc = datasheet_command(None, str(out), [], match="ad2s1210", plan=PLAN, processes=2)
+    args = parse_args(["datasheet", "--out", str(out), "--match", "ad2s1210"])
+    rc = datasheet_cli.run(args, plan=PLAN, processes=2)
     assert rc == 0
     names = {p.name for p in out.iterdir()}
     assert {"datasheet.md", "datasheet.json", ".rdc-emu"} <= names

@@ -36,10 +36,11 @@ def test_bench_command_json(capsys, monkeypatch):
     import json
 
     from rdc.analysis import bench
+    from rdc.cli import main
 
     monkeypatch.setattr(bench, "SECONDS", 0.01)
     monkeypatch.setattr(bench, "ROUNDS", 1)
-    assert bench.bench_command(as_json=True) == 0
+    assert main(["bench", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)["results"]
     assert [r["name"] for r in rows][0] == "firmware ISR alone (numba)"
     assert all(r["isr_per_s"] > 0 and r["realtime_factor"] > 0 for r in rows)

@@ -7,7 +7,8 @@ import tracemalloc
 import pytest
 
 from rdc import scenario as scn
-from rdc.cli.run import run_command
+from rdc.cli.parser import parse_args
+from rdc.cli.run import run as run_command
 from rdc.sim import driver as S
 from rdc.sim.driver import build, memory_estimate, simulate
 
@@ -41,7 +42,12 @@ def test_60_s_run_holds_only_the_recorded_samples():
 
 def _warm(tmp_path):
     """Compile and import everything a run touches (numba cache, matplotlib, zlib)."""
-    run_command(None, str(tmp_path / "warm"), ["run.duration_s=0.01"], None)
+    run_command(_run_args(tmp_path / "warm", ["run.duration_s=0.01"]))
+
+
+def _run_args(out, sets):
+    """The parsed ``rdc-emu run --out OUT --set S ...`` (parsed before any measurement)."""
+    return parse_args(["run", "--out", str(out), *[a for s in sets for a in ("--set", s)]])
 
 
 def _estimate(sets):
@@ -59,11 +65,12 @@ def test_estimate_counts_every_buffer_of_a_run(tmp_path):
     _warm(tmp_path)
     est = _estimate(sets)
     model = build(scn.load(None, sets))
+    args = _run_args(tmp_path / "out", sets)
     tracemalloc.start()
     simulate(model)
     _, peak_sim = tracemalloc.get_traced_memory()
     tracemalloc.reset_peak()
-    run_command(None, str(tmp_path / "out"), sets, None)
+    run_command(args)
     _, peak_run = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     arrays = est["trace"] + est["registers"] + est["noise"]
@@ -89,11 +96,12 @@ def test_real_peak_of_a_run_within_the_estimate(tmp_path):
     refusal uses."""
     sets = ["run.duration_s=3"]
     _warm(tmp_path)
+    args = _run_args(tmp_path / "out", sets)
     gc.collect()
     with open("/proc/self/clear_refs", "w") as f:
         f.write("5")  # reset VmHWM to the current RSS
     before = _status_bytes("VmRSS")
-    run_command(None, str(tmp_path / "out"), sets, None)
+    run_command(args)
     peak = _status_bytes("VmHWM") - before
     assert peak <= _estimate(sets)["total"], (peak, _estimate(sets))
 

@@ -330,9 +330,14 @@ def test_model_only_commands_refuse_firmware_c(command, tmp_path, capsys):
     argv = [command, "--firmware-c", "x.c", "--out", str(tmp_path / "o")]
     if command == "tune":
         argv += ["--phase-margin", "45"]
-    assert main(argv) == 2
-    assert f"{command} does not run C firmware" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 2
+    assert "unrecognized arguments: --firmware-c" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+    with pytest.raises(SystemExit):  # --help says why, and what to run instead
+        main([command, "--help"])
+    assert f"{command} does not run C firmware" in capsys.readouterr().out
 
 
 def test_prescribed_motion_equals_model(tmp_path):
