@@ -128,6 +128,30 @@ def test_tune_vectors_paper_refuse_firmware_c_with_exit_2(capsys):
         assert "unrecognized arguments: --firmware-c" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["run"],
+        ["bode", "--response", "velocity-open"],
+        ["tune", "--phase-margin", "45"],
+        ["vectors"],
+        ["calibrate"],
+        ["datasheet"],
+        ["sil-header"],
+    ],
+)
+def test_every_command_refuses_a_scenario_inside_out(argv, tmp_path, capsys):
+    """The one set-up of rdc.cli.options, before any work: the output set would replace
+    --out whole and delete its input."""
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "s.toml").write_text("[run]\nduration_s = 0.01\n")
+    assert main([argv[0], str(out / "s.toml"), *argv[1:], "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("rdc-emu: error: ") and "does not hold the input" in err
+    assert sorted(p.name for p in out.iterdir()) == ["s.toml"]
+
+
 def test_plot_aggregations_are_the_plotters():
     from rdc.cli import plot
     from rdc.exec import sweep_plot

@@ -22,12 +22,24 @@ def add_parser(sub, parents):
     )
     p.add_argument("--response", required=True, metavar="R", help=RESPONSE_HELP)
     p.add_argument(
-        "--from", dest="f_from", type=float, default=10.0, help="lowest frequency [Hz] (10)"
+        "--from",
+        dest="f_from",
+        type=float,
+        default=10.0,
+        metavar="HZ",
+        help="lowest frequency [Hz] (10)",
     )
     p.add_argument(
-        "--to", dest="f_to", type=float, default=2000.0, help="highest frequency [Hz] (2000)"
+        "--to",
+        dest="f_to",
+        type=float,
+        default=2000.0,
+        metavar="HZ",
+        help="highest frequency [Hz] (2000)",
     )
-    p.add_argument("--points", type=int, default=30, help="frequencies, log spaced (30; 2..500)")
+    p.add_argument(
+        "--points", type=int, default=30, metavar="N", help="frequencies, log spaced (30; 2..500)"
+    )
     p.add_argument(
         "--yes", action="store_true", help="run even if the estimated time exceeds the limit"
     )

@@ -3,10 +3,7 @@
 
 import os
 
-MAP_HELP = (
-    "capture column names (CSV, NPZ) when not t, sin, cos, excitation, angle: "
-    "sin=NAME,cos=NAME,excitation=NAME,angle=NAME,t=NAME"
-)
+MAP_HELP = "the capture's column names (CSV, NPZ) where not t, sin, cos, excitation, angle"
 SCALE_HELP = "volts per unit of the capture's SIN, COS and excitation values (1)"
 
 

@@ -18,7 +18,10 @@ import sys
 from dataclasses import dataclass
 
 FORCE_HELP = "replace --out even if it holds files not written by rdc-emu (they are deleted)"
-SET_HELP = "override a scenario value (TOML syntax; bare words are strings; repeatable, wins)"
+SET_HELP = (
+    "override a scenario value (TOML syntax; bare words are strings; repeatable; wins over "
+    "the file and --overlay)"
+)
 OVERLAY_HELP = "TOML applied on top of the scenario (repeatable, later wins; --set wins)"
 SCENARIO_HELP = "scenario TOML file (default: built-in)"
 

@@ -37,7 +37,7 @@ def add_parser(sub, parents):
         choices=AGGREGATIONS,
         help="how the scenarios not on the plotted axes are aggregated (default: mean)",
     )
-    p.add_argument("--bins", type=int, help="two random axes: heat map of N x N bins")
+    p.add_argument("--bins", type=int, metavar="N", help="two random axes: heat map of N x N bins")
     p.add_argument("--png", metavar="FILE", help="output file (default DIR/plot-<metric>...png)")
     p.set_defaults(func=run)
 

@@ -22,7 +22,9 @@ def add_parser(sub, parents):
         ],
     )
     p.add_argument("target", metavar="SWEEP.toml|DIR", help="sweep file (or DIR with --scenario)")
-    p.add_argument("--workers", type=int, help="a local Dask cluster of N worker processes")
+    p.add_argument(
+        "--workers", type=int, metavar="N", help="a local Dask cluster of N worker processes"
+    )
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler tcp://..")
     p.add_argument("--yes", action="store_true", help="allow more than 100,000 scenarios")
     p.add_argument(
