@@ -12,8 +12,10 @@ from rdc import config
 from rdc import scenario as scn
 from rdc.analysis import ad2s1210, ds_accuracy, ds_common, ds_ka, ds_noise, ds_rate, ds_steps
 from rdc.analysis import datasheet as ds
-from rdc.analysis.datasheet_report import datasheet_command, fmt
+from rdc.analysis.datasheet_report import fmt
+from rdc.cli import datasheet as datasheet_cli
 from rdc.cli import main
+from rdc.cli.parser import parse_args
 
 PLAN = ds_common.QUICK
 TRAD = ["firmware.rdc=traditional"]
@@ -226,7 +228,8 @@ def test_command_writes_the_sheet(tmp_path, capsys):
     """--match (implies the compare column): the files, the figure keys with value and
     conditions in each column, the table on stdout."""
     out = tmp_path / "sheet"
-    rc = datasheet_command(None, str(out), [], match="ad2s1210", plan=PLAN, processes=2)
+    args = parse_args(["datasheet", "--out", str(out), "--match", "ad2s1210"])
+    rc = datasheet_cli.run(args, plan=PLAN, processes=2)
     assert rc == 0
     names = {p.name for p in out.iterdir()}
     assert {"datasheet.md", "datasheet.json", ".rdc-emu"} <= names

@@ -5,22 +5,11 @@ are taken from it as :mod:`rdc.analysis.capture_resample` describes and run thro
 firmware-only runner (open loop: zero current feedback and velocity command).
 """
 
-import os
-
 import numpy as np
 
 from firmware_model.runner import run_firmware
-from rdc.analysis.capture_io import (
-    COLUMNS,
-    parse_map,
-    read_capture,
-    refuse_input_inside,
-    write_examples,
-)
 from rdc.analysis.capture_resample import firmware_inputs
-from rdc.analysis.signals import angle_error_stats
 from rdc.config import CAL_SETTLE_S
-from rdc.scenario import ScenarioError
 
 
 def run_capture(cap, sc, compiled):
@@ -66,60 +55,3 @@ def settle_s(trace):
     (``CAL_SETTLE_S``), at most a quarter of the capture."""
     t = np.asarray(trace["t"])
     return min(CAL_SETTLE_S, 0.25 * (t[-1] - t[0])) if t.size else 0.0
-
-
-def capture_command(
-    path, scenario, out_dir, mapping="", scale=1.0, overrides=(), force=False, write_example=None
-):
-    """``rdc-emu capture FILE [SCENARIO] --out DIR``: trace.npz, summary.json, plot.png."""
-    from firmware_model.registers import STATE_NAMES
-    from rdc import scenario as scn
-    from rdc.io.output import check_out_dir, output_dir, write_json
-    from rdc.io.plots import run_plot
-    from rdc.scenario.firmware_map import compile_firmware
-
-    if write_example is not None:
-        return write_examples(write_example, force)
-    if path is None:
-        raise ScenarioError("capture", "", "a capture file (CSV, NPZ or WAV) or --write-example")
-    sc = scn.load(scenario, overrides)
-    cap = read_capture(path, parse_map(mapping), scale)
-    check_out_dir(out_dir, force)
-    refuse_input_inside(path, out_dir)
-    compiled = compile_firmware(sc)
-    trace, regs = run_capture(cap, sc, compiled)
-    pp = sc["resolver"]["pole_pairs"]
-    stats = angle_error_stats(trace, pp, settle_s(trace)) if "angle" in cap else None
-    summary = {
-        "scenario": sc,
-        "capture": {
-            "file": str(path),
-            "samples": int(cap["t"].size),
-            "rate_hz": float((cap["t"].size - 1) / (cap["t"][-1] - cap["t"][0])),
-            "columns": [c for c in COLUMNS if c in cap],
-        },
-        "gains": compiled.gains,
-        "isr_count": int(regs.size),
-        "angle_error": stats,
-        "faults": int(regs["faults"][-1]),
-    }
-    with output_dir(out_dir, "capture", force) as tmp:
-        arrays = dict(trace)
-        for name in STATE_NAMES:
-            arrays["reg_" + name] = regs[name]
-        np.savez(os.path.join(tmp, "trace.npz"), **arrays)
-        write_json(os.path.join(tmp, "summary.json"), summary)
-        plot_trace = dict(trace)
-        if "angle" not in cap:  # nothing to compare with: plot the estimates alone
-            plot_trace["theta"] = trace["p_est"]
-            plot_trace["omega"] = trace["v_est"]
-        run_plot(
-            plot_trace, f"capture {os.path.basename(str(path))}", os.path.join(tmp, "plot.png")
-        )
-    print(f"rdc-emu capture -> {out_dir}/  ({regs.size} ISRs from {cap['t'].size} samples)")
-    if stats is not None:
-        print(
-            f"  angle error (elec): rms {stats['rms_arcmin']:.3g} arcmin, 1st harmonic "
-            f"{stats['h1_arcmin']:.3g}, 2nd {stats['h2_arcmin']:.3g} arcmin"
-        )
-    return 0

@@ -14,7 +14,6 @@ from rdc.analysis import datasheet as ds
 from rdc.analysis import loop_models as lm
 from rdc.analysis import margins as mg
 from rdc.fmt import finite_or_none
-from rdc.io.output import check_out_dir, output_dir, write_json
 from rdc.io.plots import new_figure
 
 PARTS = (ad2s1210.PART,)
@@ -283,37 +282,3 @@ def _bandwidth_figure(dest, obj, sheets):
     ax.set_title("position response (-3 dB bandwidth, peaking)")
     ax.legend(fontsize=7)
     fig.savefig(os.path.join(dest, "bandwidth.png"), dpi=110)
-
-
-# --------------------------------------------------------------------------------------
-# The command
-# --------------------------------------------------------------------------------------
-
-
-def datasheet_command(
-    path,
-    out_dir,
-    overrides,
-    compare=None,
-    match=None,
-    force=False,
-    plan=ds.DEFAULT_PLAN,
-    processes=None,
-):
-    """``rdc-emu datasheet [SCENARIO] --out DIR [--compare PART] [--match PART]``;
-    ``plan``, ``processes``: as :func:`rdc.analysis.datasheet.measure` (shorter runs for tests)."""
-    sc = scn.load(path, overrides)
-    _part("--compare", compare)
-    _part("--match", match)
-    ds_common.converter_scenario(sc)  # refusals before anything is measured
-    check_out_dir(out_dir, force)
-    obj, sheets = build_datasheet(sc, compare, match, plan, processes)
-    with output_dir(out_dir, "datasheet", force) as tmp:
-        with open(os.path.join(tmp, "datasheet.md"), "w") as fh:
-            fh.write(markdown(obj))
-        write_json(os.path.join(tmp, "datasheet.json"), obj)
-        write_figures(tmp, obj, sheets)
-    print(f"rdc-emu datasheet ({obj['title']}) -> {out_dir}/  ({obj['runs']} runs, "
-          f"{obj['wall_s']:.3g} s)\n")  # fmt: skip
-    print(table(obj))
-    return 0

@@ -13,59 +13,17 @@ KVP = 0.25 A s/rad, KVI = 100 1/s (crossover about 100 Hz).  Claims that need
 other settings list their overrides in ``SCENARIOS`` (the report's Scenarios section).
 """
 
-import os
-import sys
-import time
-
-from rdc.analysis.paper_claims import CLAIMS, SCENARIOS, sensor_bodes
-from rdc.io.output import check_out_dir, output_dir, write_json
-from rdc.progress import Progress
+from rdc.analysis.paper_claims import SCENARIOS
 
 
-def run_paper(out_dir, stream=sys.stderr, force=False):
-    """``rdc-emu paper``: measure every claim, write paper.json, report.md and the figures
-    into ``out_dir``.
+def short(m):
+    """The first four numbers or words of a claim's ``measured`` dict, ``k=v, ...``.
 
     Parameters
     ----------
-    out_dir : str
-        The output directory (replaced whole, :func:`rdc.io.output.output_dir`).
-    stream : file or None
-        Progress lines (None: quiet).
-    force : bool
-        Replace an ``out_dir`` that is not an earlier output.
-
-    Returns
-    -------
-    int
-        Exit code: 0 when every claim passes, 1 otherwise.
+    m : dict
+        A claim's ``measured`` values.
     """
-    check_out_dir(out_dir, force)
-    results = []
-    t0 = time.perf_counter()
-    with (
-        output_dir(out_dir, "paper", force) as tmp,
-        Progress(len(CLAIMS) + 1, "claim", stream) as bar,
-    ):
-        for fn in CLAIMS:
-            bar.update(0, fn.__doc__.splitlines()[0])
-            r = fn(tmp)
-            results.extend(r if isinstance(r, tuple) else [r])
-            bar.update(1)
-        bar.update(0, "sensor-path Bode plots")
-        sensor_bodes(tmp)
-        bar.update(1)
-        wall = time.perf_counter() - t0
-        write_json(os.path.join(tmp, "paper.json"), {"claims": results, "wall_s": wall})
-        with open(os.path.join(tmp, "report.md"), "w") as fh:
-            fh.write(report_markdown(results, wall))
-    print(f"rdc-emu paper -> {out_dir}/")
-    for r in results:
-        print(f"  {r['id']}  {'PASS' if r['passed'] else 'FAIL'}  {_short(r['measured'])}")
-    return 0 if all(r["passed"] for r in results) else 1
-
-
-def _short(m):
     parts = []
     for k, v in m.items():
         if isinstance(v, float):

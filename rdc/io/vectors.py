@@ -32,7 +32,7 @@ import numpy as np
 
 from firmware_model.registers import PARAM_DTYPE, STATE_DTYPE, new_state
 from firmware_model.runner import firmware_inputs
-from rdc.io.output import IGNORED_KEYS, output_dir, write_json
+from rdc.io.output import output_dir, write_json
 from rdc.sim.driver import memory_estimate
 
 FORMAT = "rdc-fw-vectors"
@@ -273,53 +273,3 @@ def peak_bytes(model):
     need = memory_estimate(model, n, True, True)
     kept = need["registers"] + need["inputs"]
     return kept + max(need["trace"] + need["noise"], write_peak_bytes(n, n_s))
-
-
-# Keys vectors sets itself: every ISR is a vector, and every register is recorded.
-_IGNORED = IGNORED_KEYS["vectors"]
-
-
-def vectors_command(path, out_dir, overrides, force=False):
-    """``rdc-emu vectors``: run the scenario closed loop (fixed point), record the firmware's
-    inputs and registers of every ISR, and write the vector set to ``out_dir``.
-
-    Checked before simulating: ``--out`` (the output rule of ``rdc.io.output``), keys vectors
-    would ignore (``run.decimate``, ``run.record``: refused unless default) and the memory
-    the run needs (``peak_bytes`` against ``simulate.MEMORY_LIMIT_BYTES``)."""
-    from rdc import scenario as scn
-    from rdc.io.output import check_out_dir, refuse_ignored
-    from rdc.sim.driver import MEMORY_LIMIT_BYTES, build, progress_stream, simulate
-
-    sc = scn.load(path, overrides)
-    refuse_ignored(sc, _IGNORED, "vectors", "it records every register of every ISR")
-    check_out_dir(out_dir, force)
-    model = build(sc)
-    need = peak_bytes(model)
-    if need > MEMORY_LIMIT_BYTES:
-        raise scn.ScenarioError(
-            "run.duration_s",
-            sc["run"]["duration_s"],
-            f"a vector set that fits in {MEMORY_LIMIT_BYTES / 2**30:g} GiB while written "
-            f"(this one needs {need / 2**30:.3g} GiB for {model.n_isr} ISRs): shorten the run",
-        )
-    res = simulate(
-        model, record_regs=True, progress=progress_stream(model.n_isr), record_inputs=True
-    )
-    ins = res.extra["inputs"]
-    res.trace.clear()  # the SI trace is not part of a vector set: free it before writing
-    write_vectors(
-        out_dir,
-        model.compiled,
-        ins["adc_sin"],
-        ins["adc_cos"],
-        ins["i_fb"],
-        ins["v_cmd"],
-        res.regs,
-        force=force,
-    )
-    print(
-        f"rdc-emu vectors -> {out_dir}/  ({model.n_isr} ISRs, "
-        f"{len(STATE_DTYPE.names)} registers each)"
-    )
-    print(f"  replay against the C twin:  make replay && build/replay {out_dir}")
-    return 0
