@@ -55,6 +55,7 @@ def run(args):
 
     from rdc import scenario as scn
     from rdc.analysis import calibrate as cal
+    from rdc.analysis.signals import angle_error_stats
     from rdc.cli import options
     from rdc.io.output import output_dir, write_json
 
@@ -75,8 +76,8 @@ def run(args):
         data2 = cal.measure(applied, cap)
         skip = data[5]
         if np.any(np.isfinite(data[1]["theta"])):
-            before = cal.angle_error_stats(data[1], pp, skip)
-            after = cal.angle_error_stats(data2[1], pp, skip)
+            before = angle_error_stats(data[1], pp, skip)
+            after = angle_error_stats(data2[1], pp, skip)
             report["angle_error_before"] = before
             report["angle_error_after"] = after
     with output_dir(out_dir, "calibrate", args.force) as tmp:
