@@ -28,7 +28,7 @@ def summarize(result):
     metrics["saturation"] = sat
     faults = int(st["faults"])
     metrics["faults"] = [name for bit, name in FAULT_NAMES.items() if faults & bit]
-    return {
+    out = {
         "scenario": sc,
         "gains": c.gains,
         "metrics": metrics,
@@ -40,6 +40,9 @@ def summarize(result):
         "compile_s": result.extra.get("compile_s"),
         "realtime_factor": sim_s / result.wall_s if result.wall_s > 0 else None,
     }
+    if "ranges" in result.extra:  # run.ranges: rdc.sim.ranges.finish
+        out["ranges"] = result.extra["ranges"]
+    return out
 
 
 def simulate_scenario(sc, reference=False, label=None, firmware=None):

@@ -164,6 +164,7 @@ SCHEMA = (
     K("run",       "seed",                       int,   0,        "",         "[0, 2^63-1]",   "Seed of the random generator (ADC noise)."),
     K("run",       "decimate",                   int,   1,        "",         "[1, 2^31-1]",   "Record every Nth ISR."),
     K("run",       "record",                     bool,  True,     "",         "",              "Write the per-ISR trace; false = write only the summary."),
+    K("run",       "ranges",                     bool,  False,    "",         "",              "Collect every state register's range at full ISR rate (min/max, clamps, wraps, bit histogram) into summary.json; model firmware only (not --firmware-c). See rdc-emu ranges."),
     # ---- [resolver] --------------------------------------
     K("resolver",  "pole_pairs",                 int,   1,        "",         "[1, 32]",       "Resolver pole pairs ('speed'): electrical cycles per mechanical turn."),
     K("resolver",  "excitation_hz",              float, 8000.0,   "Hz",       "[500, 100000]", "Excitation (carrier) frequency."),

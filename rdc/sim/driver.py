@@ -24,6 +24,7 @@ from firmware_model.reference import (
 from firmware_model.registers import STATE_DTYPE
 from rdc.scenario import ScenarioError, isr_count
 from rdc.scenario.firmware_map import compile_firmware
+from rdc.sim import ranges as rg
 from rdc.sim import timeline as tl
 from rdc.sim.metrics import finish, new_metrics
 from rdc.sim.motion import MOTION_NAMES
@@ -363,6 +364,7 @@ def simulate(model, record_regs=True, progress=None, record_inputs=False, firmwa
     child process by ``rdc.sil.loop.simulate_c`` (no registers, no inputs recorded).
     """
     if firmware is not None:
+        rg.collector_for(model, None, firmware)  # run.ranges refused with a C ISR
         from rdc.sil.loop import simulate_c
 
         return simulate_c(model, firmware, progress)
@@ -381,14 +383,19 @@ def simulate(model, record_regs=True, progress=None, record_inputs=False, firmwa
     rng = np.random.default_rng(run["seed"])
     sigma = float(model.resolver["noise_v_rms"])
 
+    kernel, args = tl.closed_loop_kernel, kernel_args
+    col = rg.collector_for(model, kernel_args[0])  # run.ranges: rdc.sim.ranges
+    if col is not None:
+        kernel, args = rg.ranges_kernel, (col, *kernel_args)
+
     def step(k0, m, noise):
-        tl.closed_loop_kernel(k0, m, noise, *kernel_args)
+        kernel(k0, m, noise, *args)
 
     # Compile (or load from the cache) outside the timing: a call that runs no ISR; once
     # the kernel is loaded in this process the call is skipped (~40 us a run, which
     # matters for the many short runs of a sweep).
     tc = time.perf_counter()
-    if not tl.closed_loop_kernel.signatures:
+    if not kernel.signatures:
         step(0, 0, np.zeros((0, n_s, 2)))
     compile_s = time.perf_counter() - tc
     t0 = time.perf_counter()
@@ -404,6 +411,8 @@ def simulate(model, record_regs=True, progress=None, record_inputs=False, firmwa
         _progress(done, n, t0, progress)
     wall = time.perf_counter() - t0
     extra = {"compile_s": compile_s}
+    if col is not None:
+        extra["ranges"] = rg.finish(col)
     if record_inputs:
         extra["inputs"] = {
             "adc_sin": rec.inputs_adc[:, 0, :],
