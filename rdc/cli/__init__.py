@@ -15,6 +15,7 @@ import os
 import sys
 
 from rdc import __version__
+from rdc.cli import ranges as ranges_cli
 from rdc.io.output import Interrupted, signals_raise
 from rdc.scenario import ScenarioError
 from rdc.sil import FirmwareCrash
@@ -149,6 +150,7 @@ def _build_parser():
     be.add_argument("--json", action="store_true", help="print JSON")
     sub.add_parser("defaults", help="print the default scenario as commented TOML")
     sub.add_parser("cordic-table", help="print the measured CORDIC accuracy per iteration count")
+    ranges_cli.add_parser(sub)
     return p
 
 
@@ -254,6 +256,8 @@ def _dispatch(args):
         from rdc.scenario import overlay_overrides
 
         args.set = [*overlay_overrides(args.overlay), *args.set]
+    if args.command == "ranges":
+        return ranges_cli.run(args)
     if args.command == "calibrate":
         from rdc.analysis.calibrate import calibrate_command
 
@@ -358,4 +362,3 @@ def _dispatch(args):
         print(cordic_table())
         return 0
     return 2
-

@@ -1,0 +1,150 @@
+"""``rdc-emu ranges``: fixed-point range analysis of a scenario or of a finished sweep.
+
+A scenario is run with ``run.ranges = true`` (``rdc.sim.ranges``); a sweep directory
+(``rdc-emu sweep`` with ``[sweep] ranges = true``) is read back and its worst case over
+every scenario taken (``rdc.analysis.ranges.worst_case``).  Writes ranges.md, ranges.json,
+ranges.csv and bits.png (``rdc.io.ranges_report``) and prints the rows with the least
+headroom.
+"""
+
+import json
+import os
+from pathlib import Path
+
+from rdc import scenario as scn
+
+HELP = "fixed-point range of every register: min/max, headroom, bit histogram, proposal"
+
+
+def add_parser(subparsers):
+    """The ``ranges`` sub-command's arguments."""
+    p = subparsers.add_parser("ranges", help=HELP)
+    p.add_argument(
+        "scenario",
+        nargs="?",
+        metavar="SCENARIO | SWEEP_DIR",
+        help="scenario TOML file (default: built-in) or a finished sweep directory",
+    )
+    p.add_argument("--out", default="out/ranges", help="output directory (out/ranges)")
+    p.add_argument("--force", action="store_true", help="replace a foreign --out")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    p.add_argument("--overlay", action="append", default=[], metavar="TOML")
+    p.add_argument("--margin-bits", type=int, default=1, metavar="B", help="headroom (1; 0..16)")
+    p.add_argument("--word-length", type=int, metavar="W", help="propose a Q format in W bits")
+    p.add_argument(
+        "--against", choices=["float"], help="the float twin on the same ISR inputs (open loop)"
+    )
+    p.add_argument("--budget", action="store_true", help="angle error and velocity noise by source")
+    p.add_argument("--firmware-c", nargs="+", metavar="FILE", help="refused: no registers")
+    return p
+
+
+def _is_sweep_dir(path):
+    return path is not None and os.path.isdir(path)
+
+
+def sweep_ranges(path):
+    """``[(index, ranges)]`` of every scenario of the finished sweep in ``path``."""
+    from rdc.exec.sweep import finished, sweep_from_dir  # imported on use (lazy command)
+
+    d = Path(path)
+    if not (d / "sweep.json").exists():
+        raise scn.ScenarioError("SWEEP_DIR", path, "a finished sweep directory (sweep.json)")
+    count = json.loads((d / "sweep.json").read_text())["count"]
+    rows = [r for rs in finished(d, count).values() for r in rs]
+    if len(rows) != count or not (d / "results.csv").exists():
+        raise scn.ScenarioError(
+            "SWEEP_DIR", path, "a finished sweep directory", f"holds {len(rows)} of {count} rows"
+        )
+    rows.sort(key=lambda r: r["index"])
+    if any("ranges" not in r for r in rows):
+        raise scn.ScenarioError(
+            "SWEEP_DIR",
+            path,
+            "a sweep recorded with ranges",
+            "was recorded without ranges: run it again with [sweep] ranges = true",
+        )
+    sweep = sweep_from_dir(d)
+    return [(r["index"], r["ranges"]) for r in rows], sweep
+
+
+def run(args):
+    """The command; returns the exit code."""
+    # the command's modules (numba, matplotlib behind them) imported on use
+    from rdc.analysis import ranges as ra
+    from rdc.io import ranges_report as rr
+    from rdc.io.output import check_out_dir, output_dir
+    from rdc.sim.driver import build, simulate
+
+    ra.check_options(args.margin_bits, args.word_length)
+    if args.firmware_c:
+        raise scn.ScenarioError(
+            "--firmware-c",
+            " ".join(args.firmware_c),
+            "absent for ranges",
+            "is refused: the C firmware's state is opaque (no registers to collect, no "
+            "--against float); ranges analyses the firmware model",
+        )
+    if args.budget:
+        raise scn.ScenarioError(
+            "--budget", True, "absent", "is not available in this version of rdc-emu ranges"
+        )
+    path = args.scenario
+    if _is_sweep_dir(path):
+        if args.set or args.overlay:
+            raise scn.ScenarioError("--set", " ".join(args.set), "absent with a sweep directory")
+        if args.against or args.budget:
+            flag = "--against" if args.against else "--budget"
+            raise scn.ScenarioError(flag, args.against or True, "absent with a sweep directory")
+        per, sweep = sweep_ranges(path)
+        sc = sweep.scenario(0)
+        compiled = build(sc).compiled
+        data = ra.worst_case(per)
+        title = f"Register ranges: worst case over the {len(per)} scenarios of {path}"
+        notes = [
+            f"ISRs: {data['isr_count']} over {len(per)} scenarios; min/max scenario: "
+            f"`rdc-emu sweep {path} --scenario I` reproduces it. Clamps of scenario 0."
+        ]
+        against = None
+    else:
+        sc = scn.load(path, [*args.set, "run.ranges=true"])
+        if args.against:
+            sc = scn.load(path, [*args.set, "run.ranges=true", "run.decimate=1"])
+        check_out_dir(args.out, args.force)
+        model = build(sc)
+        result = simulate(model, record_regs=bool(args.against), record_inputs=bool(args.against))
+        compiled = model.compiled
+        data = result.extra["ranges"]
+        title = f"Register ranges: {path or 'default scenario'}"
+        notes = [f"ISRs: {data['isr_count']} (full ISR rate)."]
+        against = ra.against_float(result, compiled.scales) if args.against else None
+    check_out_dir(args.out, args.force)
+    data = ra.with_clamps(data, compiled.params)
+    rows = ra.table(data, compiled.scales, args.margin_bits, args.word_length)
+    notes.append(
+        f"Proposal: margin {args.margin_bits} bit(s)"
+        + (f", word length {args.word_length} bits." if args.word_length else ".")
+    )
+    meta = {
+        "source": path,
+        "isr_count": data["isr_count"],
+        "margin_bits": args.margin_bits,
+        "word_length": args.word_length,
+    }
+    with output_dir(args.out, "ranges", args.force) as tmp:
+        t = Path(tmp)
+        (t / "ranges.md").write_text(rr.markdown(rows, title, notes, against))
+        rr.write_json_file(t / "ranges.json", rows, meta, against)
+        rr.write_csv(t / "ranges.csv", rows)
+        rr.bits_plot(rows, title, t / "bits.png")
+    print(f"rdc-emu ranges -> {args.out}/  (least headroom first)")
+    for r in ra.telling(rows):
+        print(rr.fmt_row(r))
+    if against:
+        c = against["consequences"]
+        print(
+            f"  against float: angle {c['angle_error_arcmin_rms']:.3g} arcmin rms "
+            f"({c['angle_error_arcmin_max']:.3g} max), velocity "
+            f"{c['velocity_error_rpm_rms']:.3g} rpm rms, current {c['current_error_a_rms']:.3g} A rms"
+        )
+    return 0
