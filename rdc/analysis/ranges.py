@@ -79,6 +79,8 @@ def proposal(name, lo, hi, margin_bits, word_length, lsb):
     if kind != rg.VALUE:
         return f"({rg.KIND_NAMES[kind]}: set by the algorithm)", {"kind": rg.KIND_NAMES[kind]}
     fmt = FIELDS[name][2]
+    if lo == hi == 0:
+        return "(always 0 here: unused in this configuration)", {"kind": "unused"}
     need = range_bits(lo, hi) + margin_bits
     cont = next((c for c in CONTAINERS if c >= need), None)
     detail = {"kind": "value", "container": None if cont is None else f"int{cont}", "format": fmt}

@@ -145,6 +145,7 @@ def run(args):
         print(
             f"  against float: angle {c['angle_error_arcmin_rms']:.3g} arcmin rms "
             f"({c['angle_error_arcmin_max']:.3g} max), velocity "
-            f"{c['velocity_error_rpm_rms']:.3g} rpm rms, current {c['current_error_a_rms']:.3g} A rms"
+            f"{c['velocity_error_rpm_rms']:.3g} rpm rms, "
+            f"current {c['current_error_a_rms']:.3g} A rms"
         )
     return 0

@@ -122,6 +122,8 @@ def sweep_rows(sweep, indices):
             row[a.key] = sc[section][key]
         row["run.seed"] = sc["run"]["seed"]
         row.update((c, m[c]) for c in cols)
+        if "ranges" in summary:  # [sweep] ranges: kept per scenario in the batch files
+            row["ranges"] = summary["ranges"]
         row["wall_s"] = time.perf_counter() - t0
         rows.append(row)
     return rows

@@ -61,7 +61,7 @@ MAX_POINTS = 10 * MAX_SCENARIOS
 
 GRID_KINDS = ("list", "linear", "log")
 RANDOM_KINDS = ("uniform", "normal", "loguniform")
-_SWEEP_KEYS = ("base", "samples", "seed", "metrics")
+_SWEEP_KEYS = ("base", "samples", "seed", "metrics", "ranges")
 _TOP = ("sweep", "set", "axes")
 _AXIS_FORMS = (
     "a non-empty list of values, { linear = [lo, hi], n = N }, { log = [lo, hi], n = N }, "
@@ -108,6 +108,7 @@ class Sweep:
     source: str = "<string>"
     text: str = ""  # the sweep file as read (kept in sweep.json to rebuild the sweep)
     firmware: object = None  # rdc.sil.build.FirmwareC: a C ISR in place of the model
+    ranges: bool = False  # [sweep] ranges: run.ranges in every scenario (rdc-emu ranges DIR)
 
     @property
     def grid_axes(self):
@@ -158,6 +159,8 @@ class Sweep:
         named = {f"{s}.{k}" for s, k, _ in ov} | {a.key for a in self.axes}
         if "run.seed" not in named:
             ov.append(("run", "seed", self.run_seed(index)))
+        if self.ranges:
+            ov.append(("run", "ranges", True))
         for key, v in self.axis_values(index).items():
             section, k = key.split(".", 1)
             ov.append((section, k, v))
@@ -190,6 +193,7 @@ class Sweep:
             "axes": [a.describe() for a in self.axes],
             "count": self.count,
             **({"firmware_c": self.firmware.summary()} if self.firmware is not None else {}),
+            **({"ranges": True} if self.ranges else {}),
         }
 
     def fingerprint(self):
@@ -403,6 +407,9 @@ def _resolve(raw, source, base_dir, base_text=None):
                     f"unknown metric{dym}; allowed: " + ", ".join(names),
                 )
         metrics = tuple(dict.fromkeys(metrics))
+    ranges = sw.get("ranges", False)
+    if not isinstance(ranges, bool):
+        raise SweepError("sweep.ranges", ranges, "true or false")
     base_path = sw.get("base")
     if base_text is not None:
         pass  # rebuilt from sweep.json: the base as it was when the sweep started
@@ -463,6 +470,7 @@ def _resolve(raw, source, base_dir, base_text=None):
         fixed=tuple(fixed),
         axes=tuple(axes),
         source=source,
+        ranges=ranges,
     )
     return sweep
 
