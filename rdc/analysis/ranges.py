@@ -188,6 +188,8 @@ def worst_case(per_scenario):
     return {"isr_count": total, "scenarios": len(per_scenario), "registers": regs}
 
 
+# Registers the float twin does not model (it has no CORDIC gain K).
+NOT_IN_TWIN = ("cordic_mag",)
 # Angle registers: their difference to the float twin is taken modulo one turn.
 ANGLES = tuple(n for n, f in FIELDS.items() if f[2] == "angle")
 
@@ -213,7 +215,7 @@ def against_float(result, scales):
     out = {}
     diffs = {}
     for name in rg.REG_NAMES:
-        if rg.SPECS[name][0] not in (rg.VALUE, rg.WRAP):
+        if rg.SPECS[name][0] not in (rg.VALUE, rg.WRAP) or name in NOT_IN_TWIN:
             continue
         d = fx[name].astype(np.float64) - ref[name]
         if name in ANGLES:
