@@ -50,6 +50,7 @@ def test_empty_file_is_the_default_scenario():
         "seed": 0,
         "decimate": 1,
         "record": True,
+        "ranges": False,
     }
     assert sc["firmware"]["rdc"] == "observer"
     assert sc["command"]["kind"] == "velocity_step"
