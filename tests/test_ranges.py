@@ -289,3 +289,17 @@ def test_a_sweep_without_ranges_exits_2(tmp_path, capsys):
     capsys.readouterr()
     assert main(["ranges", str(d), "--out", str(tmp_path / "o")]) == 2
     assert "without ranges" in capsys.readouterr().err
+
+
+def test_budget_writes_its_table_and_figure(tmp_path):
+    out = tmp_path / "b"
+    assert main(["ranges", "--out", str(out), "--budget", "--set", "run.duration_s=0.02"]) == 0
+    d = json.loads((out / "ranges.json").read_text())
+    rows = {r["source"]: r for r in d["budget"]}
+    assert set(rows) == {"as configured", "ADC resolution", "CORDIC", "whole arithmetic"}
+    base = rows["as configured"]["angle_error_arcmin_rms"]
+    for r in d["budget"][1:]:
+        # the share is what the ideal setting removes of the as-configured figure
+        want = (base - r["angle_error_arcmin_rms"]) / base
+        assert r["angle_share"] == pytest.approx(want, rel=1e-12)
+    assert (out / "budget.png").exists() and "Error budget" in (out / "ranges.md").read_text()

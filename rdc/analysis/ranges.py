@@ -238,3 +238,44 @@ def against_float(result, scales):
         "current_error_a_rms": float(np.sqrt(np.mean(diffs["i_cmd"] ** 2))) * scales["cur_a"],
     }
     return out
+
+
+# One-at-a-time ideal settings of each quantisation source (--budget): (source, setting,
+# overrides, reference) -- reference: the whole arithmetic as the float twin.
+BUDGET_SOURCES = (
+    ("ADC resolution", "adc.bits = 16", ["adc.bits=16"], False),
+    ("CORDIC", "firmware.cordic_iterations = 30", ["firmware.cordic_iterations=30"], False),
+    ("whole arithmetic", "float twin", [], True),
+)
+
+
+def budget(sc_of, simulate_metrics):
+    """Where the angle error and the velocity noise come from: the scenario as given, then
+    each source at its ideal setting alone.  ``sc_of(overrides)``: the resolved scenario
+    with ``overrides``; ``simulate_metrics(sc, reference)``: its summary metrics.  Each
+    row: ``angle_error_arcmin_rms`` (tracking error, second half of the run),
+    ``velocity_noise_rpm_rms`` (v_est - omega) and each one's share: the fraction of the
+    as-given figure that the ideal setting removes (None where the scenario does not
+    allow it: CORDIC iterations without the CORDIC)."""
+    arcmin = 180.0 / math.pi * 60.0
+    base_sc = sc_of([])
+
+    def figures(m):
+        return m["err_rms"] * arcmin, m["v_ripple_rms"] * RPM
+
+    a0, v0 = figures(simulate_metrics(base_sc, False))
+    rows = [{"source": "as configured", "setting": "-", "angle_error_arcmin_rms": a0}]
+    rows[0].update(velocity_noise_rpm_rms=v0, angle_share=None, velocity_share=None)
+    for source, setting, ov, ref in BUDGET_SOURCES:
+        row = {"source": source, "setting": setting}
+        if source == "CORDIC" and base_sc["firmware"]["angle"] != "cordic":
+            row.update(angle_error_arcmin_rms=None, velocity_noise_rpm_rms=None)
+            row.update(angle_share=None, velocity_share=None, setting="n/a (no CORDIC)")
+            rows.append(row)
+            continue
+        a, v = figures(simulate_metrics(sc_of(ov), ref))
+        row.update(angle_error_arcmin_rms=a, velocity_noise_rpm_rms=v)
+        row["angle_share"] = (a0 - a) / a0 if a0 > 0 else None
+        row["velocity_share"] = (v0 - v) / v0 if v0 > 0 else None
+        rows.append(row)
+    return rows

@@ -85,10 +85,6 @@ def run(args):
             "is refused: the C firmware's state is opaque (no registers to collect, no "
             "--against float); ranges analyses the firmware model",
         )
-    if args.budget:
-        raise scn.ScenarioError(
-            "--budget", True, "absent", "is not available in this version of rdc-emu ranges"
-        )
     path = args.scenario
     if _is_sweep_dir(path):
         if args.set or args.overlay:
@@ -118,6 +114,14 @@ def run(args):
         title = f"Register ranges: {path or 'default scenario'}"
         notes = [f"ISRs: {data['isr_count']} (full ISR rate)."]
         against = ra.against_float(result, compiled.scales) if args.against else None
+        budget = None
+        if args.budget:
+            from rdc.io.summary import simulate_scenario
+
+            budget = ra.budget(
+                lambda ov: scn.load(path, [*args.set, *ov]),
+                lambda s, ref: simulate_scenario(s, ref, path)[2]["metrics"],
+            )
     check_out_dir(args.out, args.force)
     data = ra.with_clamps(data, compiled.params)
     rows = ra.table(data, compiled.scales, args.margin_bits, args.word_length)
@@ -137,6 +141,13 @@ def run(args):
         rr.write_json_file(t / "ranges.json", rows, meta, against)
         rr.write_csv(t / "ranges.csv", rows)
         rr.bits_plot(rows, title, t / "bits.png")
+        if budget is not None:
+            with open(t / "ranges.md", "a") as f:
+                f.write(rr.budget_markdown(budget))
+            data_json = json.loads((t / "ranges.json").read_text())
+            data_json["budget"] = budget
+            (t / "ranges.json").write_text(json.dumps(data_json, indent=1) + "\n")
+            rr.budget_plot(budget, title, t / "budget.png")
     print(f"rdc-emu ranges -> {args.out}/  (least headroom first)")
     for r in ra.telling(rows):
         print(rr.fmt_row(r))
@@ -148,4 +159,7 @@ def run(args):
             f"{c['velocity_error_rpm_rms']:.3g} rpm rms, "
             f"current {c['current_error_a_rms']:.3g} A rms"
         )
+    for r in budget or []:
+        share = "-" if r["angle_share"] is None else f"{100 * r['angle_share']:.3g} %"
+        print(f"  budget: {r['source']:<17} {r['setting']:<32} angle share {share}")
     return 0

@@ -193,3 +193,39 @@ def fmt_row(r):
         f"headroom {r['headroom_bits']:>2} (clamp {_opt(r['headroom_clamp_bits']):>2}), "
         f"sat {r['saturations']}  -> {r['proposal']}"
     )
+
+
+def budget_markdown(rows):
+    """The --budget table (``rdc.analysis.ranges.budget`` rows)."""
+    out = ["", "## Error budget (one source at its ideal setting at a time, closed loop)", ""]
+    out += ["| source | ideal setting | angle error [arcmin rms] | velocity noise [rpm rms] "]
+    out[-1] += "| share of angle error | share of velocity noise |"
+    out += ["|---|---|---|---|---|---|"]
+    for r in rows:
+        pct = [
+            ("-" if v is None else f"{100 * v:.3g} %")
+            for v in (r["angle_share"], r["velocity_share"])
+        ]
+        out.append(
+            f"| {r['source']} | {r['setting']} | {_si(r['angle_error_arcmin_rms'])} | "
+            f"{_si(r['velocity_noise_rpm_rms'])} | {pct[0]} | {pct[1]} |"
+        )
+    return "\n".join(out) + "\n"
+
+
+def budget_plot(rows, title, path):
+    """budget.png: each source's share of the angle error and of the velocity noise."""
+    src = [r for r in rows if r["angle_share"] is not None or r["velocity_share"] is not None]
+    fig = new_figure(figsize=(8, 3.5))
+    ax = fig.add_subplot(1, 1, 1)
+    x = np.arange(len(src))
+    ax.bar(x - 0.2, [100 * (r["angle_share"] or 0) for r in src], 0.4, label="angle error")
+    ax.bar(x + 0.2, [100 * (r["velocity_share"] or 0) for r in src], 0.4, label="velocity noise")
+    ax.set_xticks(x)
+    ax.set_xticklabels([f"{r['source']}\n({r['setting']})" for r in src], fontsize=8)
+    ax.set_ylabel("share removed by the ideal setting [%]")
+    ax.set_title(title)
+    ax.axhline(0, color="black", lw=0.8)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
