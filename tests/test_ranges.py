@@ -303,3 +303,17 @@ def test_budget_writes_its_table_and_figure(tmp_path):
         want = (base - r["angle_error_arcmin_rms"]) / base
         assert r["angle_share"] == pytest.approx(want, rel=1e-12)
     assert (out / "budget.png").exists() and "Error budget" in (out / "ranges.md").read_text()
+
+
+def test_run_summary_has_a_ranges_section_only_when_on(tmp_path):
+    on, off = tmp_path / "on", tmp_path / "off"
+    assert (
+        main(["run", "--out", str(on), "--set", "run.duration_s=0.01", "--set", "run.ranges=true"])
+        == 0
+    )
+    assert main(["run", "--out", str(off), "--set", "run.duration_s=0.01"]) == 0
+    s_on = json.loads((on / "summary.json").read_text())
+    s_off = json.loads((off / "summary.json").read_text())
+    assert "ranges" not in s_off
+    assert set(s_on["ranges"]["registers"]) == set(STATE_NAMES)
+    assert s_on["ranges"]["isr_count"] == s_on["isr_count"]
