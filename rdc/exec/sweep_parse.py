@@ -47,7 +47,7 @@ from rdc.fmt import fmt_value as _fmt_value
 
 __all__ = ["load_sweep", "loads_sweep"]
 
-_SWEEP_KEYS = ("base", "samples", "seed", "metrics")
+_SWEEP_KEYS = ("base", "samples", "seed", "metrics", "ranges")
 _TOP = ("sweep", "set", "axes")
 _AXIS_FORMS = (
     "a non-empty list of values, { linear = [lo, hi], n = N }, { log = [lo, hi], n = N }, "
@@ -221,6 +221,9 @@ def _resolve(raw, source, base_dir, base_text=None):
                     f"unknown metric{dym}; allowed: " + ", ".join(names),
                 )
         metrics = tuple(dict.fromkeys(metrics))
+    ranges = sw.get("ranges", False)
+    if not isinstance(ranges, bool):
+        raise SweepError("sweep.ranges", ranges, "true or false")
     base_path = sw.get("base")
     if base_text is not None:
         pass  # rebuilt from sweep.json: the base as it was when the sweep started
@@ -281,6 +284,7 @@ def _resolve(raw, source, base_dir, base_text=None):
         fixed=tuple(fixed),
         axes=tuple(axes),
         source=source,
+        ranges=ranges,
     )
     return sweep
 

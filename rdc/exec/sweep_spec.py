@@ -87,6 +87,7 @@ class Sweep:
     source: str = "<string>"
     text: str = ""  # the sweep file as read (kept in sweep.json to rebuild the sweep)
     firmware: object = None  # rdc.sil.build.FirmwareC: a C ISR in place of the model
+    ranges: bool = False  # [sweep] ranges: run.ranges in every scenario (rdc-emu ranges DIR)
 
     @property
     def grid_axes(self):
@@ -155,6 +156,8 @@ class Sweep:
         named = {f"{s}.{k}" for s, k, _ in ov} | {a.key for a in self.axes}
         if "run.seed" not in named:
             ov.append(("run", "seed", self.run_seed(index)))
+        if self.ranges:
+            ov.append(("run", "ranges", True))
         for key, v in self.axis_values(index).items():
             section, k = key.split(".", 1)
             ov.append((section, k, v))
@@ -193,6 +196,7 @@ class Sweep:
             "axes": [a.describe() for a in self.axes],
             "count": self.count,
             **({"firmware_c": self.firmware.summary()} if self.firmware is not None else {}),
+            **({"ranges": True} if self.ranges else {}),
         }
 
     def fingerprint(self):

@@ -50,7 +50,7 @@ def summarize(result):
         metrics["faults"] = [name for bit, name in FAULT_NAMES.items() if faults & bit]
         head = {"gains": m.compiled.gains}
         middle = {"reference": "float" if m.reference else None}
-    return {
+    summary = {
         "scenario": sc,
         **head,
         "metrics": metrics,
@@ -62,6 +62,10 @@ def summarize(result):
         "compile_s": result.extra.get("compile_s"),
         "realtime_factor": sim_s / result.wall_s if result.wall_s > 0 else None,
     }
+    out = summary
+    if "ranges" in result.extra:  # run.ranges: rdc.sim.ranges.finish
+        out["ranges"] = result.extra["ranges"]
+    return out
 
 
 def simulate_scenario(sc, reference=False, label=None, firmware=None):

@@ -28,6 +28,7 @@ from rdc.sil.child import run_isolated, shared_zeros
 from rdc.sim import driver as sim
 from rdc.sim.metrics import METRICS_DTYPE, finish
 from rdc.sim.model import kernel_inputs
+from rdc.sim.ranges import collector_for
 
 BENCH_ISRS = 16384
 BENCH_REPEAT = 3
@@ -112,6 +113,7 @@ def simulate(model, record_regs=True, progress=None, record_inputs=False, firmwa
     """
     if firmware is None:
         return sim.simulate(model, record_regs, progress, record_inputs)
+    collector_for(model, None, firmware)  # run.ranges refused with a C ISR
     return simulate_c(model, firmware, progress)
 
 

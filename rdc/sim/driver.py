@@ -18,6 +18,7 @@ from firmware_model.reference import REF_STATE_DTYPE
 from firmware_model.registers import STATE_DTYPE
 from rdc.progress import Progress, shown
 from rdc.scenario import ScenarioError
+from rdc.sim import ranges as rg
 from rdc.sim import timeline as tl
 from rdc.sim.metrics import finish
 from rdc.sim.model import Model, build, kernel_inputs
@@ -217,18 +218,25 @@ def simulate(model, record_regs=True, progress=None, record_inputs=False):
     kernel_args, rec = kernel_inputs(model, n_rec, dec, record_regs, record_inputs)
     n_s = model.compiled.config.samples_per_isr
 
+    kernel, args = tl.closed_loop_kernel, kernel_args
+    col = rg.collector_for(model, kernel_args[0])  # run.ranges: rdc.sim.ranges
+    if col is not None:
+        kernel, args = rg.ranges_kernel, (col, *kernel_args)
+
     def step(k0, m, noise):
-        tl.closed_loop_kernel(k0, m, noise, *kernel_args)
+        kernel(k0, m, noise, *args)
 
     # Compile (or load from the cache) outside the timing: a call that runs no ISR; once
     # the kernel is loaded in this process the call is skipped (~40 us a run, which
     # matters for the many short runs of a sweep).
     tc = time.perf_counter()
-    if not tl.closed_loop_kernel.signatures:
+    if not kernel.signatures:
         step(0, 0, np.zeros((0, n_s, 2)))
     compile_s = time.perf_counter() - tc
     wall = run_chunks(model, step, progress)
     extra = {"compile_s": compile_s}
+    if col is not None:
+        extra["ranges"] = rg.finish(col)
     if record_inputs:
         extra["inputs"] = {
             "adc_sin": rec.inputs_adc[:, 0, :],
