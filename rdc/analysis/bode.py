@@ -8,7 +8,7 @@ import numpy as np
 from rdc import scenario as scn
 from rdc.analysis import freqresp as fr
 from rdc.analysis import loop_models as lm
-from rdc.io.output import IGNORED_KEYS, refuse_ignored
+from rdc.scenario.ignored import IGNORED_KEYS, refuse_ignored
 from rdc.scenario.schema import FIELDS
 
 

@@ -15,7 +15,7 @@ from firmware_model.registers import VEL_LIMIT
 from rdc import scenario as scn
 from rdc.analysis import freqresp as fr
 from rdc.config import SETTLE_TAU, TEST_LAG_DEG
-from rdc.io.output import IGNORED_KEYS, refuse_ignored
+from rdc.scenario.ignored import IGNORED_KEYS, refuse_ignored
 from rdc.scenario.schema import FIELDS
 from rdc.sim.driver import build, simulate
 from rdc.sim.pool import run_jobs

@@ -22,7 +22,7 @@ def add_parser(sub, parents):
 
 
 def _refuse_ignored(s):
-    from rdc.io.output import IGNORED_KEYS, refuse_ignored
+    from rdc.scenario.ignored import IGNORED_KEYS, refuse_ignored
 
     refuse_ignored(
         s.scenario, IGNORED_KEYS["vectors"], "vectors", "it records every register of every ISR"

@@ -29,16 +29,14 @@ import os
 import re
 import shutil
 import signal
+import sys
 import tempfile
 import threading
 import time
 from contextlib import contextmanager
 from pathlib import Path
 
-import numpy as np
-
 from rdc.errors import Interrupted, ScenarioError
-from rdc.scenario import SCHEMA
 
 MARKER = ".rdc-emu"
 TMP_PREFIX = ".rdc-tmp-"
@@ -318,6 +316,11 @@ def _swap_in(tmp, dest, parent, keep_nested=True):
 
 
 def _default(o):
+    # numpy values exist only once numpy is loaded: looked up, not imported, so that
+    # importing this module (every command's start-up) does not load numpy
+    np = sys.modules.get("numpy")
+    if np is None:
+        raise TypeError(f"not JSON serialisable: {type(o).__name__}")
     if isinstance(o, np.integer):
         return int(o)
     if isinstance(o, np.floating):
@@ -368,42 +371,3 @@ def write_json(path, obj, indent=2):
         f.write("\n")
 
     write_atomic(path, write)
-
-
-# Keys a command sets itself, one table: a value other than the default given for one of
-# them would be ignored, so it is refused (``refuse_ignored``).
-IGNORED_KEYS = {
-    "vectors": ("run.decimate", "run.record"),
-    "bode": ("run.duration_s", "run.decimate", "run.record"),
-    "datasheet": ("run.duration_s", "run.decimate", "run.record"),
-}
-
-
-def refuse_ignored(sc, names, command, why):
-    """Raise ScenarioError (exit 2) if the resolved scenario ``sc`` sets any of ``names``
-    (``"section.key"``) to other than its default: ``command`` would ignore it, ``why``.
-
-    Parameters
-    ----------
-    sc : dict
-        The resolved scenario.
-    names : iterable of str
-        ``"section.key"`` names (e.g. ``IGNORED_KEYS[command]``).
-    command : str
-        The command named in the message.
-    why : str
-        Why the command ignores them.
-    """
-    defaults = {f.name: f.default for f in SCHEMA}
-    for name in names:
-        section, key = name.split(".", 1)
-        if section not in sc:
-            continue
-        value = sc[section][key]
-        if value != defaults[name]:
-            raise ScenarioError(
-                name,
-                value,
-                f"the default {defaults[name]!r}",
-                reason=f"does not apply to {command} ({why}); remove it",
-            )
