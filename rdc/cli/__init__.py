@@ -56,6 +56,13 @@ def _build_parser():
     )
     r.add_argument("--reference", choices=["float"], help="run the float twin of the firmware")
     _add_firmware_c(r)
+    r.add_argument(
+        "--export",
+        action="append",
+        default=[],
+        choices=["mf4", "vcd", "csv", "parquet"],
+        help="also write trace.npz as this format beside it (repeatable; rdc-emu export)",
+    )
     b = sub.add_parser("bode", help="measure a frequency response through the emulator")
     b.add_argument("scenario", nargs="?", help="scenario TOML file (default: built-in)")
     b.add_argument(
@@ -132,6 +139,9 @@ def _build_parser():
     from rdc.cli.sweep import add_parsers
 
     add_parsers(sub)
+    from rdc.cli import export
+
+    export.add_parser(sub)
     h = sub.add_parser("sil-header", help="write the C ISR ABI rdc_sil.h and example_isr.c")
     h.add_argument("scenario", nargs="?", help="scenario whose parameters example_isr.c holds")
     h.add_argument("--out", default="out/sil", help="output directory (out/sil)")
@@ -292,6 +302,7 @@ def _dispatch(args):
             args.keep_going,
             _firmware_c(args),
             args.cflags,
+            args.export,
         )
     if args.command == "bode":
         from rdc.analysis.bode import bode_command
@@ -343,6 +354,10 @@ def _dispatch(args):
         from rdc.sil.header import header_command
 
         return header_command(args.scenario, args.out, args.set, force=args.force)
+    if args.command == "export":
+        from rdc.cli.export import run
+
+        return run(args)
     if args.command == "bench":
         from rdc.analysis.bench import bench_command
 
@@ -358,4 +373,3 @@ def _dispatch(args):
         print(cordic_table())
         return 0
     return 2
-

@@ -65,6 +65,10 @@ KNOWN_NAMES = frozenset(
         "state0.csv",
         "inputs.csv",
         "trace.csv",
+        "trace.mf4",
+        "trace.vcd",
+        "trace.gtkw",
+        "trace.parquet",
         "vectors.npz",
     }
 )
@@ -333,3 +337,61 @@ def refuse_ignored(sc, names, command, why):
                 f"the default {defaults[name]!r}",
                 reason=f"does not apply to {command} ({why}); remove it",
             )
+
+
+# Single output files (``rdc-emu export --out FILE``): each written to a temporary beside
+# it and renamed; an existing FILE is refused unless --force.
+
+
+def check_out_file(path, force=False):
+    """Raise ScenarioError (exit 2) before any work if ``path`` may not be written as a
+    single output file: an existing file needs ``force``; a directory, a symbolic link or
+    a missing or unwritable parent directory are refused."""
+    p = os.fspath(path) if isinstance(path, str | os.PathLike) else None
+    if not p or not p.strip():
+        _refuse(path, "a file path")
+    if os.path.islink(p):
+        _refuse(p, "a file, not a symbolic link (the rename would replace the link)")
+    if os.path.isdir(p):
+        _refuse(p, "a file (this path is a directory)")
+    if os.path.lexists(p) and not force:
+        _refuse(p, "a file that does not exist yet; pass --force to replace it")
+    parent = os.path.dirname(os.path.abspath(p))
+    if not os.path.isdir(parent):
+        _refuse(p, f"a file in an existing directory ({parent} is not one)")
+    if not os.access(parent, os.W_OK):
+        _refuse(p, f"a file in a writable directory ({parent} is not)")
+
+
+@contextmanager
+def output_files(paths, force=False):
+    """Yield one temporary path beside each of ``paths`` to write; on success each is
+    renamed onto its path (with SIGINT/SIGTERM held back for the renames), on any failure
+    the temporaries are removed and the paths are left as they were."""
+    for p in paths:
+        check_out_file(p, force)
+    tmps = []
+    try:
+        for p in paths:
+            parent = os.path.dirname(os.path.abspath(p))
+            fd, tmp = tempfile.mkstemp(prefix=f"{TMP_PREFIX}{os.getpid()}-", dir=parent)
+            os.close(fd)
+            tmps.append(tmp)
+        yield list(tmps)
+        umask = os.umask(0)
+        os.umask(umask)
+        sigs = {signal.SIGINT, signal.SIGTERM}
+        masked = threading.current_thread() is threading.main_thread()
+        if masked:
+            signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
+        try:
+            for tmp, p in zip(tmps, paths, strict=True):
+                os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it 0600; a normal file's mode
+                os.replace(tmp, p)
+        finally:
+            if masked:
+                signal.pthread_sigmask(signal.SIG_UNBLOCK, sigs)
+    finally:
+        for tmp in tmps:
+            if os.path.lexists(tmp):
+                os.remove(tmp)
