@@ -6,11 +6,12 @@ and a reference angle (encoder: mechanical angle [rad]).  Formats (by file exten
 * CSV: a header row names the columns (default names ``t``, ``sin``, ``cos``,
   ``excitation``, ``angle``; ``--map sin=NAME,...`` renames);
 * NumPy ``.npz``: arrays of those names;
+* MDF4 ``.mf4``: channels of those names (``rdc.io.mdf_capture``; time: ``sin``'s master);
 * WAV (PCM 8/16/24/32 bit): 2-4 channels in the order sin, cos, excitation, angle; time
   from the sample rate; the signals are the normalised samples (-1..1) times ``--scale``,
   the angle channel is ``pi`` times the normalised sample (a wrapped angle).
 
-``--scale V_PER_UNIT`` multiplies the SIN, COS and excitation values (CSV, NPZ, WAV).
+``--scale V_PER_UNIT`` multiplies the SIN, COS and excitation values (CSV, NPZ, MF4, WAV).
 
 The firmware's ADC samples are taken at its sample instants ``t_origin + k T + t_j``
 (``params.sample_offset``) by linear interpolation between capture samples (a capture
@@ -35,6 +36,7 @@ from numba import njit
 
 from firmware_model.params import sample_offset
 from firmware_model.runner import run_firmware
+from rdc.io.mdf_capture import read_mdf_columns, write_mdf_capture
 from rdc.scenario import ScenarioError
 from rdc.sim.adc import adc_code
 
@@ -136,11 +138,13 @@ def read_capture(path, mapping=None, scale=1.0):
         elif ext == ".npz":
             with np.load(path) as z:
                 cols, scaled = {k: np.asarray(z[k], float).ravel() for k in z.files}, False
+        elif ext == ".mf4":
+            cols, scaled = read_mdf_columns(path, mapping), False
         elif ext == ".wav":
             cols, scaled = _read_wav(path, scale)
             mapping = {}
         else:
-            raise _bad(path, "has an unknown format; use .csv, .npz or .wav")
+            raise _bad(path, "has an unknown format; use .csv, .npz, .mf4 or .wav")
     except (OSError, EOFError, wave.Error, KeyError) as e:
         raise _bad(path, f"cannot be read ({e})") from None
     out = {}
@@ -342,7 +346,7 @@ def example_capture(n_isr=1600, rate_hz=1.0e6, speed_rpm=600.0):
 
 
 def write_capture(path, cap, wav_full_scale_v=8.0):
-    """Write a capture as CSV, NPZ or WAV (16-bit PCM; signals divided by
+    """Write a capture as CSV, NPZ, MF4 or WAV (16-bit PCM; signals divided by
     ``wav_full_scale_v``, the angle by pi; read it back with ``--scale wav_full_scale_v``)."""
     ext = os.path.splitext(str(path))[1].lower()
     names = [c for c in COLUMNS if c in cap]
@@ -351,6 +355,8 @@ def write_capture(path, cap, wav_full_scale_v=8.0):
         np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
     elif ext == ".npz":
         np.savez(path, **{c: cap[c] for c in names})
+    elif ext == ".mf4":
+        write_mdf_capture(path, {c: cap[c] for c in names})
     elif ext == ".wav":
         chans = [c for c in WAV_CHANNELS if c in cap]
         x = np.column_stack(

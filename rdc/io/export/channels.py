@@ -71,8 +71,8 @@ class Channel:
     comment: str
 
     @property
-    def is_register(self):
-        return self.group == "registers"
+    def is_integer(self):
+        return self.dtype.kind in "iu"
 
 
 def register_factor(fmt, unit, ctx):
@@ -127,7 +127,7 @@ def channels(trace):
     out = []
     for name, col in trace.columns.items():
         reg = name[4:] if name.startswith("reg_") else None
-        if reg is not None and col.dtype.kind in "iu":
+        if reg is not None:  # raw integers, or floats in the same units (the float twin)
             if reg in _STATE:
                 if ctx is None:
                     ctx = scenario_context(trace.scenario)

@@ -2,7 +2,8 @@
 
 One scope per group of ``rdc.io.export.channels`` (``plant``, ``estimates``,
 ``registers``).  A register is an ``integer`` vector of its container width (32 or 64
-bits, two's complement, leading zeros dropped as usual); an SI column a ``real`` written
+bits, two's complement, leading zeros dropped as usual); an SI column (and a register of
+the float twin, ``--reference float``) a ``real`` written
 with the shortest text that reads back to the same float64 (so values are exact).  Time:
 the coarsest timescale of 1 ns, 100 ps, ... 1 fs in which every recorded instant is a whole
 number (1 ns for rates such as 16 kHz); when none is, 1 fs with the instants rounded (the
@@ -79,7 +80,7 @@ def _header(chans, ts_name, comment, version):
     w = VCDWriter(buf, timescale=ts_name, date="", comment=comment, version=version)
     idents = {}
     for c in chans:
-        if c.is_register:
+        if c.is_integer:
             var = w.register_var(SCOPES[c.group], c.name, "integer", size=8 * c.dtype.itemsize)
         else:
             var = w.register_var(SCOPES[c.group], c.name, "real", init=0.0)
@@ -182,8 +183,8 @@ def _body(f, trace, chans, idents, start, stop, unit, origin):
     import pyarrow as pa
     import pyarrow.compute as pc
 
-    ints = [c for c in chans if c.is_register]
-    reals = [c for c in chans if not c.is_register]
+    ints = [c for c in chans if c.is_integer]
+    reals = [c for c in chans if not c.is_integer]
     order = ints + reals
     kind = np.array([0] * len(ints) + [1] * len(reals), np.int64)
     col = np.array(list(range(len(ints))) + list(range(len(reals))), np.int64)
@@ -267,7 +268,7 @@ def write_gtkw(path, vcd_name, chans):
             with g.group(group):
                 for c in cs:
                     name = f"{SCOPES[group]}.{c.name}"
-                    if c.is_register:
+                    if c.is_integer:
                         g.trace(name, datafmt="signed")
                     else:
                         g.trace(name, datafmt="real", extraflags=GTKWFlag.analog_interpolated)
