@@ -286,3 +286,56 @@ def test_mdf4_capture_checks(tmp_path, capsys):
     bad.write_bytes(b"not an mdf file at all")
     assert main(["capture", str(bad), "--out", str(tmp_path / "o")]) == 2
     assert "cannot be read" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("fmt", list(FORMATS))
+def test_blocks_join_seamlessly(runs, fmt, tmp_path, monkeypatch):
+    """Small blocks (a block boundary every 7 rows) give the same file content."""
+    from rdc.io.export import export_run, trace_file
+
+    d = runs["modes"]
+    whole = str(tmp_path / f"whole{FORMATS[fmt]}")
+    export_run(d, fmt, whole, t_from=0.002, t_to=0.008)
+    monkeypatch.setattr(trace_file, "BLOCK_ROWS", 7)
+    small = str(tmp_path / f"small{FORMATS[fmt]}")
+    export_run(d, fmt, small, t_from=0.002, t_to=0.008)
+    if fmt == "mf4":
+        with asammdf.MDF(whole) as a, asammdf.MDF(small) as b:
+            for name in _npz(d):
+                if name != "t":
+                    x, y = a.get(name, raw=True), b.get(name, raw=True)
+                    assert np.array_equal(x.samples, y.samples), name
+                    assert np.array_equal(x.timestamps, y.timestamps), name
+    elif fmt == "parquet":
+        import pyarrow.parquet as pq
+
+        assert pq.read_table(whole).equals(pq.read_table(small))
+    else:
+        with open(whole, "rb") as f, open(small, "rb") as g:
+            assert f.read() == g.read()
+
+
+def _fake_run(d, t, **cols):
+    os.makedirs(d)
+    np.savez(os.path.join(d, "trace.npz"), t=t, **cols)
+    with open(os.path.join(d, "summary.json"), "w") as f:
+        json.dump({"scenario": load(None, [])}, f)
+    return d
+
+
+def test_vcd_timescale_of_instants_that_are_not_whole_ns(tmp_path):
+    from rdc.io.export import export_run
+
+    t = -1e-6 + np.arange(50) / 15000.0  # 66666.66... ns steps, starting before 0
+    d = _fake_run(str(tmp_path / "r"), t, v_est=np.sin(t), reg_prd=np.arange(50, dtype=np.int32))
+    out = str(tmp_path / "t.vcd")
+    info = export_run(d, "vcd", out)
+    assert info["timescale"] == "1 fs"
+    text = open(out).read()
+    assert "rounded to 1 fs" in text and "time 0 is t = -1e-06 s" in text
+    v = vcdvcd.VCDVCD(out, store_tvs=True)
+    times = np.array([tt for tt, _ in v["registers.reg_prd"].tv[1:]])
+    assert np.array_equal(times, np.rint((t + 1e-6) * 1e15).astype(np.int64))
+    d2 = _fake_run(str(tmp_path / "r2"), np.arange(50) * 62.5e-6 + 31.25e-6, v_est=np.ones(50))
+    assert export_run(d2, "vcd", str(tmp_path / "u.vcd"))["timescale"] == "1 ns"
+    assert main(["export", d2, "--format", "csv", "--columns", "t"]) == 2

@@ -164,6 +164,6 @@ def select(chans, columns):
                 f"names of trace.npz columns or the groups {', '.join(GROUPS)}",
                 f"{n!r} is not one; the columns are {', '.join(sorted(known))}",
             )
-    if not names:
-        raise ScenarioError("--columns", columns, "at least one column name")
+    if not want - {"t"}:
+        raise ScenarioError("--columns", columns, "at least one column name besides t")
     return [c for c in chans if c.name == "t" or c.name in want]

@@ -11,7 +11,7 @@ def write_csv(path, trace, chans, start, stop):
     """Write rows ``[start, stop)`` of the channels ``chans`` of ``trace`` to ``path``."""
     # pyarrow: heavy to import, needed only here
     import pyarrow as pa
-    import pyarrow.csv as pcsv
+    import pyarrow.csv as pcsv  # (pyarrow, as above)
 
     names = [c.name for c in chans]
     schema = pa.schema([(c.name, pa.from_numpy_dtype(c.dtype)) for c in chans])

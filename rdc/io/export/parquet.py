@@ -8,7 +8,7 @@ def write_parquet(path, trace, chans, start, stop, properties):
     """Write rows ``[start, stop)`` of the channels ``chans`` of ``trace`` to ``path``."""
     # pyarrow: heavy to import, needed only here
     import pyarrow as pa
-    import pyarrow.parquet as pq
+    import pyarrow.parquet as pq  # (pyarrow, as above)
 
     fields = []
     for c in chans:

@@ -138,9 +138,11 @@ class Trace:
             raise ScenarioError(key, v, f"a range holding at least one recorded row ({span})")
         return start, stop
 
-    def blocks(self, names, start, stop, rows=BLOCK_ROWS):
+    def blocks(self, names, start, stop, rows=None):
         """Yield ``(t, {name: values})`` for consecutive row blocks of ``[start, stop)``
-        (arrays read into memory, in the columns' own dtypes)."""
+        (``rows`` each, default BLOCK_ROWS; arrays read into memory, in the columns' own
+        dtypes)."""
+        rows = rows or BLOCK_ROWS
         for s in range(start, stop, rows):
             e = min(stop, s + rows)
             t = np.array(self.columns["t"][s:e])

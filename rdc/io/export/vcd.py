@@ -67,7 +67,7 @@ def _libs():
     try:
         # pyvcd: the optional extra rdc-emu[export]
         from vcd import VCDWriter
-        from vcd.gtkw import GTKWFlag, GTKWSave
+        from vcd.gtkw import GTKWFlag, GTKWSave  # (pyvcd, as above)
     except ImportError:
         raise missing_extra("vcd", "pyvcd") from None
     return VCDWriter, GTKWSave, GTKWFlag
@@ -181,7 +181,7 @@ def _changed(x, prev, name):
 def _body(f, trace, chans, idents, start, stop, unit, origin):
     # pyarrow: heavy to import, needed only here (the shortest exact text of a float64)
     import pyarrow as pa
-    import pyarrow.compute as pc
+    import pyarrow.compute as pc  # (pyarrow, as above)
 
     ints = [c for c in chans if c.is_integer]
     reals = [c for c in chans if not c.is_integer]
