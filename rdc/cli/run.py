@@ -19,7 +19,24 @@ def add_parser(sub, parents):
         "--keep-going", action="store_true", help="several files: run the good ones, list the bad"
     )
     p.add_argument("--reference", choices=["float"], help="run the float twin of the firmware")
+    p.add_argument(
+        "--export",
+        action="append",
+        default=[],
+        choices=["mf4", "vcd", "csv", "parquet"],
+        help="also write trace.npz as this format beside it (repeatable; rdc-emu export)",
+    )
     p.set_defaults(func=run)
+
+
+def _check_export(sc, export):
+    """``--export`` needs a recorded trace."""
+    from rdc.errors import ScenarioError
+
+    if export and not sc["run"]["record"]:
+        raise ScenarioError(
+            "--export", export[0], "absent with run.record = false (no trace is written)"
+        )
 
 
 def run(args):
@@ -44,15 +61,27 @@ def run(args):
         from rdc.exec.batch import run_files
 
         options.refuse_inputs_inside_out(args)
-        return run_files(
+        rc = run_files(
             paths, args.out, options.overrides(args), args.reference, args.force, args.keep_going
         )
+        if args.export:  # each member that has a trace (a failed one has none)
+            from rdc.io.export import export_into
+
+            for name in sorted(os.listdir(args.out)):
+                if os.path.isfile(os.path.join(args.out, name, "trace.npz")):
+                    export_into(os.path.join(args.out, name), args.export)
+        return rc
     path = paths[0] if paths else None
-    s = options.setup(args, path=path)
+    s = options.setup(args, lambda s: _check_export(s.scenario, args.export), path=path)
     model, result, summary = simulate_scenario(
         s.scenario, args.reference == "float", path, s.firmware
     )
     with output_dir(args.out, "run", args.force) as tmp:
         write_run(tmp, model, result, summary)
+        if args.export:
+            from rdc.io.export import export_into
+
+            export_into(tmp, args.export)
     print_table(summary, args.out)
     return 0
+
