@@ -18,6 +18,10 @@ from pathlib import Path
 import numpy as np
 
 from rdc import scenario as scn
+from rdc.exec.sweep import run_sweep
+from rdc.exec.sweep_parse import load_sweep
+from rdc.io.summary import simulate_scenario
+from rdc.sil.build import prepare
 
 __all__ = ["RunResult", "load", "run", "sweep"]
 
@@ -119,14 +123,10 @@ def run(scenario=None, overrides=(), reference=False, firmware_c=None, cflags=""
     :class:`RunResult`.  Raises ScenarioError on bad input.  ``firmware_c``: C sources or
     a ``.so`` of an ISR (``rdc_sil.h``) run in place of the model (``rdc-emu run
     --firmware-c``; raises ``rdc.sil.FirmwareCrash`` if it crashes)."""
-    from rdc.io.summary import simulate_scenario
-
     reference = _reference(reference)
     sc = load(scenario, overrides)
     fw = None
     if firmware_c is not None:
-        from rdc.sil.build import prepare
-
         fw = prepare(firmware_c, cflags)
     _, result, summary = simulate_scenario(sc, reference, "<api>", fw)
     regs = result.regs if result.regs is not None else np.zeros(0)
@@ -149,9 +149,6 @@ def sweep(
     Local on all cores by default (``processes``), on Dask with ``workers`` (a local
     cluster), ``scheduler`` (an address) or ``client`` (a ``distributed.Client``).
     """
-    from rdc.exec.sweep import run_sweep
-    from rdc.exec.sweep_parse import load_sweep
-
     if not isinstance(spec, str | Path):
         raise scn.ScenarioError("spec", spec, "the path of a sweep TOML file")
     processes = _count("processes", processes, "local worker processes")
