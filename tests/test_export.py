@@ -17,7 +17,7 @@ vcdvcd = pytest.importorskip("vcdvcd")
 pytest.importorskip("vcd")
 
 from firmware_model.registers import STATE_FIELDS  # noqa: E402
-from rdc.analysis.capture import example_capture, write_capture  # noqa: E402
+from rdc.analysis.capture_io import example_capture, write_capture  # noqa: E402
 from rdc.cli import export as cli_export  # noqa: E402
 from rdc.cli import main  # noqa: E402
 from rdc.io.export import FORMATS  # noqa: E402

@@ -15,8 +15,9 @@ from firmware_model.registers import STATE_NAMES
 from rdc import scenario as scn
 from rdc.analysis import ranges as ra
 from rdc.cli import main
+from rdc.exec.sweep_parse import loads_sweep
 from rdc.exec.sweep_run import sweep_rows
-from rdc.exec.sweep_spec import loads_sweep
+from rdc.sil.loop import simulate as simulate_any
 from rdc.sim import ranges as rg
 from rdc.sim.driver import build, simulate
 
@@ -127,7 +128,7 @@ def test_off_by_default_and_no_summary_section():
 def test_refused_with_c_firmware_and_float_twin():
     m = build(scn.load(None, [*SHORT, "run.ranges=true"]))
     with pytest.raises(scn.ScenarioError, match="--firmware-c"):
-        simulate(m, firmware=object())
+        simulate_any(m, firmware=object())
     m = build(scn.load(None, [*SHORT, "run.ranges=true"]), reference=True)
     with pytest.raises(scn.ScenarioError, match="float"):
         simulate(m)
