@@ -81,7 +81,7 @@ def test_every_option_of_every_command_has_help():
     top, commands = _subparsers()
     assert set(commands) == {
         "run", "bode", "tune", "vectors", "calibrate", "capture", "paper", "datasheet",
-        "sweep", "plot", "sil-header", "bench", "defaults", "cordic-table",
+        "sweep", "plot", "ranges", "export", "sil-header", "bench", "defaults", "cordic-table",
     }  # fmt: skip
     missing = []
     for name, p in [("rdc-emu", top), *commands.items()]:

@@ -266,12 +266,20 @@ def test_command_writes_the_files(tmp_path, capsys):
         (["--word-length", "65"], "--word-length"),
         (["--margin-bits", "17"], "--margin-bits"),
         (["--margin-bits", "-1"], "--margin-bits"),
-        (["--firmware-c", "x.c", "--against", "float"], "--firmware-c"),
     ],
 )
 def test_bad_input_exits_2(tmp_path, capsys, argv, needle):
     assert main(["ranges", "--out", str(tmp_path / "o"), *argv]) == 2
     assert needle in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_firmware_c_is_not_an_option_of_ranges(tmp_path, capsys):
+    """The C firmware's state is opaque: ranges has no --firmware-c (argparse exits 2)."""
+    with pytest.raises(SystemExit) as e:
+        main(["ranges", "--out", str(tmp_path / "o"), "--firmware-c", "x.c"])
+    assert e.value.code == 2
+    assert "unrecognized arguments: --firmware-c" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
 
 

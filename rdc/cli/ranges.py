@@ -11,7 +11,7 @@ import json
 import os
 from pathlib import Path
 
-from rdc import scenario as scn
+from rdc.errors import ScenarioError
 
 HELP = "fixed-point range of every register: min/max, headroom, bit histogram, proposal"
 
@@ -65,16 +65,16 @@ def sweep_ranges(path):
 
     d = Path(path)
     if not (d / "sweep.json").exists():
-        raise scn.ScenarioError("SWEEP_DIR", path, "a finished sweep directory (sweep.json)")
+        raise ScenarioError("SWEEP_DIR", path, "a finished sweep directory (sweep.json)")
     count = json.loads((d / "sweep.json").read_text())["count"]
     rows = [r for rs in finished(d, count).values() for r in rs]
     if len(rows) != count or not (d / "results.csv").exists():
-        raise scn.ScenarioError(
+        raise ScenarioError(
             "SWEEP_DIR", path, "a finished sweep directory", f"holds {len(rows)} of {count} rows"
         )
     rows.sort(key=lambda r: r["index"])
     if any("ranges" not in r for r in rows):
-        raise scn.ScenarioError(
+        raise ScenarioError(
             "SWEEP_DIR",
             path,
             "a sweep recorded with ranges",
@@ -87,6 +87,7 @@ def sweep_ranges(path):
 def run(args):
     """The command; returns the exit code."""
     # the command's modules (numba, matplotlib behind them) imported on use
+    from rdc import scenario as scn
     from rdc.analysis import ranges as ra
     from rdc.cli import options
     from rdc.io import ranges_report as rr
@@ -99,10 +100,10 @@ def run(args):
     path = args.scenario
     if _is_sweep_dir(path):
         if settings:
-            raise scn.ScenarioError("--set", " ".join(args.set), "absent with a sweep directory")
+            raise ScenarioError("--set", " ".join(args.set), "absent with a sweep directory")
         if args.against or args.budget:
             flag = "--against" if args.against else "--budget"
-            raise scn.ScenarioError(flag, args.against or True, "absent with a sweep directory")
+            raise ScenarioError(flag, args.against or True, "absent with a sweep directory")
         per, sweep = sweep_ranges(path)
         sc = sweep.scenario(0)
         compiled = build(sc).compiled
