@@ -326,3 +326,22 @@ def test_run_summary_has_a_ranges_section_only_when_on(tmp_path):
     assert "ranges" not in s_off
     assert set(s_on["ranges"]["registers"]) == set(STATE_NAMES)
     assert s_on["ranges"]["isr_count"] == s_on["isr_count"]
+
+
+def test_ranges_of_a_finished_sweep_through_the_cli(tmp_path, capsys):
+    """``rdc-emu sweep`` with ``[sweep] ranges = true`` then ``rdc-emu ranges DIR``: the
+    worst case written (json, md, csv, png) with the scenario of each extreme."""
+    spec = tmp_path / "sw.toml"
+    spec.write_text(SWEEP)
+    sw = tmp_path / "sw"
+    assert main(["sweep", str(spec), "--out", str(sw)]) == 0
+    out = tmp_path / "r"
+    assert main(["ranges", str(sw), "--word-length", "32", "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == [
+        "bits.png",
+        "ranges.csv",
+        "ranges.json",
+        "ranges.md",
+    ]
+    data = json.loads((out / "ranges.json").read_text())
+    assert {"min_scenario", "max_scenario"} <= set(data["registers"]["v_o"])

@@ -114,6 +114,7 @@ def run(args):
             f"`rdc-emu sweep {path} --scenario I` reproduces it. Clamps of scenario 0."
         ]
         against = None
+        budget = None
     else:
         sc = scn.load(path, [*settings, "run.ranges=true"])
         if args.against:
