@@ -5,7 +5,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint format bench bench-record clean cfw replay
+.PHONY: run test lint format bench bench-record docs clean cfw replay
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -30,6 +30,11 @@ format: $(STAMP)
 bench: $(STAMP) cfw
 	$(BIN)/python -m pip install --quiet -e '.[test,bench]'
 	$(BIN)/python -m pytest benches -p no:cacheprovider --benchmark-only -o python_files="bench_*.py"
+
+# The README's quoted outputs (its generated blocks) and docs/scenario.md, from the code.
+docs: $(STAMP)
+	PYTHONPATH=. $(BIN)/python docs/readme_blocks.py
+	PYTHONPATH=. $(BIN)/python -m rdc.scenario > docs/scenario.md
 
 # The figures of the last `make bench` (build/bench/results.json, untracked) become the
 # reference that benches/README.md quotes.

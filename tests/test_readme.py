@@ -119,3 +119,18 @@ def test_parser_joins_continuations():
         '.venv/bin/rdc-emu run --cflags="-O3 #x"',
         "y",
     )
+
+
+@pytest.mark.slow
+def test_generated_blocks_are_what_the_code_gives():
+    """Every number the README quotes in a generated block is reproduced by the code now
+    (``make docs`` rewrites them)."""
+    sys.path.insert(0, str(ROOT / "docs"))
+    import readme_blocks
+
+    text = README.read_text()
+    have = readme_blocks.blocks(text)
+    assert set(have) == set(readme_blocks.BLOCKS)
+    want = readme_blocks.blocks(readme_blocks.render(text))
+    stale = [name for name in have if have[name] != want[name]]
+    assert stale == [], f"README.md blocks {stale} differ from the code: run make docs"
