@@ -78,7 +78,10 @@ def run(args):
             os.path.join(tmp, "tune.png"),
         )
     m, a, q = r["measured"], r["analytic"], r["at_rest"]
-    print(f"rdc-emu tune ({sc['firmware']['rdc']} RDC, phase margin {phase_margin:g} deg)")
+    print(
+        f"rdc-emu tune ({sc['firmware']['rdc']} RDC, phase margin {phase_margin:g} deg) "
+        f"-> {args.out}/"
+    )
     print(
         f"  velocity_kvp        {r['kvp']:.4g} A s/rad  (velocity_kvi {res['velocity_kvi']:g} 1/s)"
     )
