@@ -156,9 +156,18 @@ def _h(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()[:16]
 
 
+# Scenario keys added after a baseline, at their default (the resolved scenario echoes
+# every key): left out so a digest compares with one taken before the key existed.
+NEW_DEFAULT_KEYS = {"ranges": False}
+
+
 def _strip(obj):
     if isinstance(obj, dict):
-        return {k: _strip(v) for k, v in sorted(obj.items()) if k not in VOLATILE_KEYS}
+        return {
+            k: _strip(v)
+            for k, v in sorted(obj.items())
+            if k not in VOLATILE_KEYS and not (k in NEW_DEFAULT_KEYS and v is NEW_DEFAULT_KEYS[k])
+        }
     if isinstance(obj, list):
         return [_strip(v) for v in obj]
     return obj
