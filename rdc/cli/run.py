@@ -73,10 +73,12 @@ def run(args):
         return rc
     path = paths[0] if paths else None
     s = options.setup(args, lambda s: _check_export(s.scenario, args.export), path=path)
-    model, result, summary = simulate_scenario(
-        s.scenario, args.reference == "float", path, s.firmware
-    )
+    # Simulated into the output set's temporary directory: a recorded run streams its
+    # trace there (memory bounded whatever run.duration_s); an error or a signal removes it.
     with output_dir(args.out, "run", args.force) as tmp:
+        model, result, summary = simulate_scenario(
+            s.scenario, args.reference == "float", path, s.firmware, stream_dir=tmp
+        )
         write_run(tmp, model, result, summary)
         if args.export:
             from rdc.io.export import export_into

@@ -12,6 +12,11 @@ from rdc.config import RPM_PER_RAD_S as RPM
 MAX_PLOT_POINTS = 2000
 
 
+# Rows of a series read at a time by ``envelope_blocks`` (a streamed trace is read from
+# disk in blocks of this size: rdc.io.stream).
+BLOCK_ROWS = 1 << 18
+
+
 def envelope(t, y, max_points=MAX_PLOT_POINTS):
     """``(t, y)`` decimated to at most ``max_points`` points keeping every bin's minimum and
     maximum (in time order), so peaks and ripple stay visible.  Short series are returned
@@ -27,18 +32,49 @@ def envelope(t, y, max_points=MAX_PLOT_POINTS):
     t = np.asarray(t)
     y = np.asarray(y)
     n = y.size
-    bins = max_points // 2
-    if n <= max_points or bins < 1:
+    if n <= max_points or max_points // 2 < 1:
         return t, y
-    width = -(-n // bins)  # samples per bin; the last bin may be short
-    pad = bins * width - n
-    yp = np.concatenate([y, np.full(pad, y[-1])]) if pad else y
-    rows = yp.reshape(bins, width)
-    base = np.arange(bins) * width
-    lo = base + np.argmin(rows, axis=1)
-    hi = base + np.argmax(rows, axis=1)
-    idx = np.minimum(np.sort(np.stack([lo, hi], axis=1), axis=1).reshape(-1), n - 1)
-    return t[idx], y[idx]
+    return envelope_blocks(n, lambda a, b: t[a:b], lambda a, b: y[a:b], max_points)
+
+
+def envelope_blocks(n, read_t, read_y, max_points=MAX_PLOT_POINTS, block_rows=BLOCK_ROWS):
+    """``envelope`` of a series of ``n > max_points`` points read in blocks of about
+    ``block_rows``: ``read_t(a, b)`` and ``read_y(a, b)`` give points ``a .. b - 1``.  The
+    same points as ``envelope`` of the whole series (each bin is reduced on its own; the
+    last bins are padded with the last point, as there).
+
+    Parameters
+    ----------
+    n : int > max_points
+        Points of the series.
+    read_t, read_y : callable
+        The time and value blocks.
+    max_points : int >= 2
+        Points kept at most.
+    block_rows : int >= 1
+        Points read at a time (whole bins).
+    """
+    bins = max_points // 2
+    width = -(-n // bins)  # samples per bin; the last bins may be short or padding only
+    per = max(1, block_rows // width)
+    t_last, y_last = read_t(n - 1, n), read_y(n - 1, n)
+    ts, ys = [], []
+    for b0 in range(0, bins, per):
+        b1 = min(bins, b0 + per)
+        a, b = b0 * width, b1 * width
+        yb, tb = read_y(min(a, n), min(b, n)), read_t(min(a, n), min(b, n))
+        pad = (b - a) - yb.size
+        if pad:
+            yb = np.concatenate([yb, np.repeat(y_last, pad)])
+            tb = np.concatenate([tb, np.repeat(t_last, pad)])
+        rows = yb.reshape(b1 - b0, width)
+        base = np.arange(b1 - b0) * width
+        lo = base + np.argmin(rows, axis=1)
+        hi = base + np.argmax(rows, axis=1)
+        idx = np.sort(np.stack([lo, hi], axis=1), axis=1).reshape(-1)
+        ts.append(tb[idx])  # a padding index stands for the last point, as clipped there
+        ys.append(yb[idx])
+    return np.concatenate(ts), np.concatenate(ys)
 
 
 def new_figure(**kw):
@@ -53,16 +89,38 @@ def new_figure(**kw):
     return fig
 
 
+# The series of the model's run plot: name -> (columns, the series from their blocks).
+_SERIES = {
+    "pos_err_deg": (("p_est", "theta"), lambda p, th: (p - th) * 180 / math.pi),
+    "err_deg": (("err",), lambda e: e * 180 / math.pi),
+    "v_cmd_rpm": (("v_cmd",), lambda v: v * RPM),
+    "v_est_rpm": (("v_est",), lambda v: v * RPM),
+    "omega_rpm": (("omega",), lambda v: v * RPM),
+    "iq_cmd": (("iq_cmd",), lambda v: v),
+    "iq": (("iq",), lambda v: v),
+    "td": (("td",), lambda v: v),
+}
+
+
+def _reader(trace):
+    """``(n, read(name, a, b))`` of a trace: a dict of arrays, or a streamed trace
+    (``rdc.io.stream.StreamedTrace``: read from disk in blocks)."""
+    if hasattr(trace, "read"):
+        return trace.n_rows, trace.read
+    return np.asarray(trace["t"]).size, lambda name, a, b: np.asarray(trace[name])[a:b]
+
+
 def run_plot(trace, title, path):
     """Speed, current and tracking-error panels of a run, saved as PNG at ``path``; each
     line drawn from its min/max ``envelope``.
 
     A C firmware's trace (``rdc.sil``, no ``err`` column) gives speed and current panels,
-    and the position error only when it reported estimates (``v_est``).
+    and the position error only when it reported estimates (``v_est``).  A streamed trace
+    (``rdc.io.stream``) is read from disk in blocks of ``BLOCK_ROWS`` rows.
 
     Parameters
     ----------
-    trace : dict of str to numpy.ndarray
+    trace : mapping of str to numpy.ndarray
         SI trace columns (``t`` [s], ``omega`` [rad/s], ``iq`` [A], ...).
     title : str
     path : str
@@ -71,15 +129,24 @@ def run_plot(trace, title, path):
     if "err" not in trace:
         _run_plot_c(trace, title, path)
         return
-    t_full = trace["t"] * 1e3
-    trace = dict(trace)
-    trace["pos_err_deg"] = (np.asarray(trace["p_est"]) - trace["theta"]) * 180 / math.pi
-    trace["err_deg"] = np.asarray(trace["err"]) * 180 / math.pi
-    trace["v_cmd_rpm"] = np.asarray(trace["v_cmd"]) * RPM
-    trace["v_est_rpm"] = np.asarray(trace["v_est"]) * RPM
-    trace["omega_rpm"] = np.asarray(trace["omega"]) * RPM
+    n, read = _reader(trace)
 
-    env = {name: envelope(t_full, y) for name, y in trace.items() if name != "t"}
+    def read_t(a, b):
+        return read("t", a, b) * 1e3
+
+    env = {}
+    td_max = 0.0
+    for name, (cols, f) in _SERIES.items():
+
+        def read_y(a, b, cols=cols, f=f):
+            return f(*(read(c, a, b) for c in cols))
+
+        if n <= MAX_PLOT_POINTS:
+            env[name] = (read_t(0, n), read_y(0, n))
+        else:
+            env[name] = envelope_blocks(n, read_t, read_y)
+        if name == "td":  # the envelope keeps every bin's extremes: its max is the series'
+            td_max = float(np.abs(env[name][1]).max()) if n else 0.0
     fig = new_figure(figsize=(9, 8))
     ax = fig.subplots(3, 1, sharex=True)
     ax[0].plot(*env["v_cmd_rpm"], "k--", lw=1, label="command")
@@ -90,7 +157,7 @@ def run_plot(trace, title, path):
     ax[0].legend(loc="lower right", fontsize=8)
     ax[1].plot(*env["iq_cmd"], lw=0.8, label="i_q command")
     ax[1].plot(*env["iq"], lw=1.2, label="i_q")
-    if trace["td"].size and abs(trace["td"]).max() > 0:
+    if td_max > 0:
         tw = ax[1].twinx()
         tw.plot(*env["td"], "k:", lw=1, label="load torque T_D")
         tw.set_ylabel("load torque T_D [Nm]")

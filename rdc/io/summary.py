@@ -9,16 +9,24 @@ import os
 
 import numpy as np
 
-from firmware_model.registers import FAULT_NAMES, STATE_NAMES
+from firmware_model.reference import REF_STATE_DTYPE
+from firmware_model.registers import FAULT_NAMES, STATE_DTYPE, STATE_NAMES
 from rdc import scenario as scn
 from rdc.fmt import fmt_metric
+from rdc.io import stream
 from rdc.io.output import write_json
 from rdc.io.plots import run_plot
 from rdc.sil.loop import simulate
-from rdc.sim.driver import build, progress_stream
+from rdc.sim import driver as sim_driver
+from rdc.sim.driver import build, progress_stream, recorded_rows
+from rdc.sim.timeline import TRACE_COLUMNS
 
 FW_EST = ("p_est", "v_est")
 VRIPPLE = " rad/s (v_est - omega)"
+# A streamed run's part files, inside the output set's temporary directory.
+STREAM_PARTS = ".trace-parts"
+# Disk kept free beyond trace.npz for plot.png and summary.json.
+DISK_MARGIN_BYTES = 16 * 2**20
 
 
 def summarize(result):
@@ -68,9 +76,14 @@ def summarize(result):
     return out
 
 
-def simulate_scenario(sc, reference=False, label=None, firmware=None):
+def simulate_scenario(sc, reference=False, label=None, firmware=None, stream_dir=None):
     """Build and simulate a resolved scenario (registers recorded when ``run.record``);
     ``(model, result, summary)``.  A trace that is not finite is a ScenarioError.
+
+    With ``stream_dir`` (the output set's temporary directory) a recorded run of the model
+    streams its recording there (``rdc.io.stream``; memory bounded whatever the run's
+    length), after a check that its outputs fit on that disk (``check_disk``);
+    ``write_run`` into the same directory then packs it.
 
     Parameters
     ----------
@@ -82,17 +95,22 @@ def simulate_scenario(sc, reference=False, label=None, firmware=None):
         The scenario's name in an error message (None: ``<default>``).
     firmware : rdc.sil.build.FirmwareC or None
         A C ISR instead of the model.
+    stream_dir : str or None
+        Stream the recording into this directory (None: in memory).
     """
     model = build(sc, reference=reference)
-    result = simulate(
-        model,
-        record_regs=sc["run"]["record"],
-        progress=progress_stream(model.n_isr),
-        firmware=firmware,
-    )
-    # A C firmware's estimates may be NaN where it reported none: the plant decides.
-    checked = {k: v for k, v in result.trace.items() if firmware is None or k not in FW_EST}
-    bad = [k for k, v in checked.items() if not np.all(np.isfinite(v))]
+    record = sc["run"]["record"]
+    if stream_dir is not None and record and firmware is None:
+        sink = trace_sink(model, stream_dir)
+        result = sim_driver.simulate(model, True, progress_stream(model.n_isr), sink=sink)
+        bad = result.trace.nonfinite  # checked block by block as streamed
+    else:
+        result = simulate(
+            model, record_regs=record, progress=progress_stream(model.n_isr), firmware=firmware
+        )
+        # A C firmware's estimates may be NaN where it reported none: the plant decides.
+        checked = {k: v for k, v in result.trace.items() if firmware is None or k not in FW_EST}
+        bad = [k for k, v in checked.items() if not np.all(np.isfinite(v))]
     if bad:
         raise scn.ScenarioError(
             "scenario",
@@ -101,6 +119,55 @@ def simulate_scenario(sc, reference=False, label=None, firmware=None):
             "check the plant and gain values",
         )
     return model, result, summarize(result)
+
+
+def _trace_specs(model):
+    """``(columns, register dtype or None, rows)`` of a recorded run's trace.npz."""
+    _, n_rec = recorded_rows(model)
+    regs = REF_STATE_DTYPE if model.reference else STATE_DTYPE
+    return TRACE_COLUMNS, regs, n_rec
+
+
+def check_disk(model, directory):
+    """Refuse (ScenarioError on ``run.duration_s``, exit 2) a streamed run whose outputs do
+    not fit in the free space of ``directory``'s file system: trace.npz, one column twice
+    while it is packed (``rdc.io.stream.ColumnFiles.pack``) and ``DISK_MARGIN_BYTES``
+    for the plot and the summary.
+
+    Parameters
+    ----------
+    model : rdc.sim.model.Model
+    directory : str
+        Where the run is written (the output set's temporary directory).
+    """
+    sc = model.scenario
+    columns, regs, n_rec = _trace_specs(model)
+    sink_specs = [(c, np.float64, (n_rec,)) for c in columns]
+    sink_specs += [(n, regs[n].base, (n_rec, *regs[n].shape)) for n in regs.names]
+    npz = stream.npz_bytes(sink_specs)
+    biggest = max(stream.npz_bytes([sp]) for sp in sink_specs)
+    need = npz + biggest + DISK_MARGIN_BYTES
+    free = stream.free_bytes(directory)
+    if need > free:
+        run = sc["run"]
+        raise scn.ScenarioError(
+            "run.duration_s",
+            run["duration_s"],
+            f"a run whose outputs fit on the disk of {os.path.dirname(directory) or '.'} "
+            f"({free} bytes free; this one needs {need} bytes for {n_rec} recorded ISRs at "
+            f"run.decimate = {run['decimate']}): shorten it, raise run.decimate, set "
+            "run.record = false or free space",
+        )
+
+
+def trace_sink(model, directory):
+    """The ``rdc.io.stream.TraceSink`` of a recorded run in ``directory`` (its part files
+    in a subdirectory), after ``check_disk``."""
+    check_disk(model, directory)
+    columns, regs, n_rec = _trace_specs(model)
+    parts = os.path.join(directory, STREAM_PARTS)
+    os.makedirs(parts, exist_ok=True)
+    return stream.TraceSink(parts, columns, regs, n_rec)
 
 
 def write_run(dest, model, result, summary):
@@ -117,7 +184,13 @@ def write_run(dest, model, result, summary):
         ``summarize(result)``.
     """
     sc = model.scenario
-    if sc["run"]["record"]:
+    streamed = isinstance(result.trace, stream.StreamedTrace)
+    if sc["run"]["record"] and streamed:
+        run_plot(result.trace, _plot_title(model, result), os.path.join(dest, "plot.png"))
+        parts = result.trace.sink.files
+        parts.pack(os.path.join(dest, "trace.npz"))
+        os.rmdir(parts.directory)
+    elif sc["run"]["record"]:
         arrays = dict(result.trace)
         if result.regs is not None and result.regs.size:
             for name in STATE_NAMES:
@@ -125,17 +198,20 @@ def write_run(dest, model, result, summary):
         # Uncompressed: for 30 s of default recording (146 MB) np.savez takes 0.33 s,
         # deflate level 1 2.6 s, np.savez_compressed 6.0 s, the loop itself 0.75 s.
         np.savez(os.path.join(dest, "trace.npz"), **arrays)
-        cm = sc["command"]
-        if "firmware_c" in result.extra:
-            srcs = result.extra["firmware_c"]["sources"]
-            names = ", ".join(os.path.basename(s) for s in srcs)
-            title = f"C firmware {names}, {cm['kind']} {cm['amplitude_rpm']:g} rpm"
-        else:
-            title = f"{sc['firmware']['rdc']} RDC, {cm['kind']} {cm['amplitude_rpm']:g} rpm" + (
-                " (float twin)" if model.reference else ""
-            )
-        run_plot(result.trace, title, os.path.join(dest, "plot.png"))
+        run_plot(result.trace, _plot_title(model, result), os.path.join(dest, "plot.png"))
     write_json(os.path.join(dest, "summary.json"), summary)
+
+
+def _plot_title(model, result):
+    sc = model.scenario
+    cm = sc["command"]
+    if "firmware_c" in result.extra:
+        srcs = result.extra["firmware_c"]["sources"]
+        names = ", ".join(os.path.basename(s) for s in srcs)
+        return f"C firmware {names}, {cm['kind']} {cm['amplitude_rpm']:g} rpm"
+    return f"{sc['firmware']['rdc']} RDC, {cm['kind']} {cm['amplitude_rpm']:g} rpm" + (
+        " (float twin)" if model.reference else ""
+    )
 
 
 def print_table(s, out_dir):

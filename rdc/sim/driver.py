@@ -6,6 +6,11 @@ chunked loop itself with the ISR backend as an argument: the numba kernel here, 
 in ``rdc.sil.loop``.  Memory: the SI trace and the register records are allocated for the
 recorded ISRs only (``run.decimate``); the noise is drawn per chunk.  Same scenario and
 seed give the same bits.
+
+Streamed (``simulate(..., sink=...)``): the recording buffers hold ``STREAM_ISRS`` ISRs
+(the kernel writes at the buffer's row and ISR bases, ``CONFIG_DTYPE.row_base`` and
+``input_base``), and each full buffer is handed to the sink (``rdc.io.stream``), so the
+memory a run holds does not grow with its length; the bits are those of a run in memory.
 """
 
 import sys
@@ -27,6 +32,7 @@ from rdc.sim.model import Model, build, kernel_inputs
 __all__ = [
     "CHUNK",
     "MEMORY_LIMIT_BYTES",
+    "STREAM_ISRS",
     "Model",
     "Result",
     "build",
@@ -39,6 +45,9 @@ __all__ = [
 ]
 
 CHUNK = 16000  # ISRs per jitted call: progress granularity and noise buffer size
+# ISRs a streamed run's buffers hold (a whole number of chunks): 64000 ISRs at decimate 1
+# are 6.7 MB of SI trace and 14 MB of registers, and flushed in writes of >= 0.5 MB.
+STREAM_ISRS = 4 * CHUNK
 
 
 @dataclass
@@ -89,11 +98,28 @@ MEMORY_LIMIT_BYTES = 4 * 2**30
 NPZ_CHUNK_BYTES = 16 * 2**20
 PLOT_FIXED_BYTES = 16 * 2**20
 PLOT_BYTES_PER_ROW = 64
+# A streamed trace is plotted from blocks of this many rows (rdc.io.stream.READ_ROWS).
+PLOT_READ_ROWS = 1 << 18
 
 
-def memory_estimate(model, n_rec, record_regs, record_inputs):
+def stream_rows(model):
+    """``(isrs, rows)`` a streamed run's buffers hold: ``STREAM_ISRS`` ISRs (at most the
+    run's) and the rows they record at most (``run.decimate``).
+
+    Parameters
+    ----------
+    model : rdc.sim.model.Model
+    """
+    dec, n_rec = recorded_rows(model)
+    isrs = min(model.n_isr, max(STREAM_ISRS, CHUNK))  # a buffer takes a chunk at least
+    return isrs, min(n_rec, -(-isrs // dec))
+
+
+def memory_estimate(model, n_rec, record_regs, record_inputs, streamed=False):
     """Bytes a run allocates beyond the process's baseline, by buffer: every array the
     simulation holds and, for a recorded run (run.record), what writing its outputs adds.
+    Streamed, the buffers hold ``STREAM_ISRS`` ISRs, the ``.npz`` is packed through one
+    16 MiB chunk and the plot reads its columns in blocks (``rdc.io.plots``).
 
     Parameters
     ----------
@@ -104,6 +130,8 @@ def memory_estimate(model, n_rec, record_regs, record_inputs):
         The registers are recorded.
     record_inputs : bool
         The firmware's inputs of every ISR are recorded.
+    streamed : bool
+        The recording is streamed to disk (``simulate(..., sink=...)``).
 
     Returns
     -------
@@ -114,24 +142,31 @@ def memory_estimate(model, n_rec, record_regs, record_inputs):
     sc = model.scenario
     n_s = sc["adc"]["samples_per_isr"]
     reg_size = (REF_STATE_DTYPE if model.reference else STATE_DTYPE).itemsize
+    n_in = model.n_isr
+    if streamed:
+        n_in, n_rec = stream_rows(model)
     need = {
         "trace": n_rec * len(tl.TRACE_COLUMNS) * 8,  # handed out as views, not copied
         "registers": n_rec * reg_size if record_regs else 0,
-        "inputs": model.n_isr * (2 * 8 + 2 * n_s * 4) if record_inputs else 0,
+        "inputs": n_in * (2 * 8 + 2 * n_s * 4) if record_inputs else 0,
         "noise": 2 * min(model.n_isr, CHUNK) * n_s * 2 * 8,  # a chunk drawn, its scaled copy
     }
+    if streamed:
+        # a buffer's register fields made contiguous, one at a time, as they are written
+        need["blocks"] = n_rec * 8
     if sc["run"]["record"]:
         need["npz"] = 3 * min(n_rec * 8, NPZ_CHUNK_BYTES)
-        need["plot"] = PLOT_FIXED_BYTES + n_rec * PLOT_BYTES_PER_ROW
+        rows = min(n_rec, PLOT_READ_ROWS) if streamed else n_rec
+        need["plot"] = PLOT_FIXED_BYTES + rows * PLOT_BYTES_PER_ROW
     need["total"] = sum(need.values())
     return need
 
 
-def check_memory(model, n_rec, record_regs, record_inputs):
+def check_memory(model, n_rec, record_regs, record_inputs, streamed=False):
     """Refuse, before allocating, a run whose recording would not fit: ScenarioError
     (exit 2) on ``run.duration_s``.  Parameters as ``memory_estimate``."""
     sc = model.scenario
-    need = memory_estimate(model, n_rec, record_regs, record_inputs)["total"]
+    need = memory_estimate(model, n_rec, record_regs, record_inputs, streamed)["total"]
     if need > MEMORY_LIMIT_BYTES:
         raise ScenarioError(
             "run.duration_s",
@@ -191,7 +226,7 @@ def run_chunks(model, step, progress=None):
     return time.perf_counter() - t0
 
 
-def simulate(model, record_regs=True, progress=None, record_inputs=False):
+def simulate(model, record_regs=True, progress=None, record_inputs=False, sink=None):
     """Run the model with the numba kernel; a ``Result``.
 
     Parameters
@@ -204,6 +239,12 @@ def simulate(model, record_regs=True, progress=None, record_inputs=False):
     record_inputs : bool
         Also keep the firmware's inputs of every ISR (ADC codes, current feedback,
         velocity command) in ``Result.extra["inputs"]`` for golden vectors.
+    sink : object or None
+        Stream the recording (module docstring): ``sink.write(trace, regs, inputs,
+        inputs_adc)`` takes each buffer's rows (``trace`` (columns, rows) [SI], ``regs``
+        records or None, ``inputs`` (isrs, 2) and ``inputs_adc`` (isrs, 2, N) or empty),
+        ``sink.finish()`` returns ``Result.trace``; ``Result.regs`` and
+        ``Result.extra["inputs"]`` are then None.  None: the whole run in memory.
 
     Returns
     -------
@@ -214,14 +255,22 @@ def simulate(model, record_regs=True, progress=None, record_inputs=False):
     A C ISR in place of the model: ``rdc.sil.loop.simulate(model, firmware=...)``.
     """
     dec, n_rec = recorded_rows(model)
-    check_memory(model, n_rec, record_regs, record_inputs)
-    kernel_args, rec = kernel_inputs(model, n_rec, dec, record_regs, record_inputs)
+    streamed = sink is not None
+    check_memory(model, n_rec, record_regs, record_inputs, streamed)
+    if streamed:
+        cap_isrs, cap_rows = stream_rows(model)
+        kernel_args, rec = kernel_inputs(
+            model, cap_rows, dec, record_regs, record_inputs, n_inputs=cap_isrs
+        )
+    else:
+        kernel_args, rec = kernel_inputs(model, n_rec, dec, record_regs, record_inputs)
     n_s = model.compiled.config.samples_per_isr
 
     kernel, args = tl.closed_loop_kernel, kernel_args
     col = rg.collector_for(model, kernel_args[0])  # run.ranges: rdc.sim.ranges
     if col is not None:
         kernel, args = rg.ranges_kernel, (col, *kernel_args)
+    regs = rec.ref_regs if model.reference else rec.regs
 
     def step(k0, m, noise):
         kernel(k0, m, noise, *args)
@@ -233,11 +282,16 @@ def simulate(model, record_regs=True, progress=None, record_inputs=False):
     if not kernel.signatures:
         step(0, 0, np.zeros((0, n_s, 2)))
     compile_s = time.perf_counter() - tc
-    wall = run_chunks(model, step, progress)
+    if streamed:
+        buf = _Buffer(sink, rec, regs if record_regs else None, kernel_args[3], dec, cap_rows)
+        wall = run_chunks(model, buf.stepper(step), progress)
+        buf.flush()
+    else:
+        wall = run_chunks(model, step, progress)
     extra = {"compile_s": compile_s}
     if col is not None:
         extra["ranges"] = rg.finish(col)
-    if record_inputs:
+    if record_inputs and not streamed:
         extra["inputs"] = {
             "adc_sin": rec.inputs_adc[:, 0, :],
             "adc_cos": rec.inputs_adc[:, 1, :],
@@ -245,16 +299,58 @@ def simulate(model, record_regs=True, progress=None, record_inputs=False):
             "v_cmd": rec.inputs[:, 1],
         }
     fw = kernel_args[0]
-    cols = dict(zip(tl.TRACE_COLUMNS, rec.trace, strict=True))  # contiguous rows, no copy
+    if streamed:
+        cols, regs = sink.finish(), None
+    else:
+        cols = dict(zip(tl.TRACE_COLUMNS, rec.trace, strict=True))  # contiguous rows, no copy
     return Result(
         model,
         cols,
-        rec.ref_regs if model.reference else rec.regs,
+        regs,
         fw.ref_state if model.reference else fw.state,
         wall,
         extra,
         finish(rec.metrics),
     )
+
+
+class _Buffer:
+    """A streamed run's recording buffers: the kernel writes at ``cfg.row_base`` and
+    ``cfg.input_base``; before a chunk that would not fit, the rows and inputs held go to
+    ``sink.write`` and the bases move on."""
+
+    def __init__(self, sink, rec, regs, cfg, dec, cap_rows):
+        self.sink, self.rec, self.regs, self.cfg = sink, rec, regs, cfg
+        self.dec, self.cap_rows, self.cap_isrs = dec, cap_rows, rec.inputs.shape[0]
+        self.rows = 0  # rows held
+        self.isrs = 0  # ISRs of inputs held
+        cfg["row_base"] = 0
+        cfg["input_base"] = 0
+
+    def flush(self):
+        r, m, rec = self.rows, self.isrs, self.rec
+        if r == 0 and m == 0:
+            return
+        regs = None if self.regs is None else self.regs[:r]
+        self.sink.write(rec.trace[:, :r], regs, rec.inputs[:m], rec.inputs_adc[:m])
+        self.cfg["row_base"] += r
+        self.cfg["input_base"] += m
+        self.rows = self.isrs = 0
+
+    def stepper(self, step):
+        dec = self.dec
+
+        def buffered(k0, m, noise):
+            rows = -(-(k0 + m) // dec) + (k0 // -dec)  # rows recorded by ISRs k0 .. k0+m-1
+            if self.rows + rows > self.cap_rows or (
+                self.cap_isrs and self.isrs + m > self.cap_isrs
+            ):
+                self.flush()
+            step(k0, m, noise)
+            self.rows += rows
+            self.isrs += m if self.cap_isrs else 0
+
+        return buffered
 
 
 def progress_stream(n_isr):

@@ -237,7 +237,7 @@ def _carrier_table(model):
     return table
 
 
-def kernel_inputs(model, n_rec, decimate, record_regs, record_inputs):
+def kernel_inputs(model, n_rec, decimate, record_regs, record_inputs, n_inputs=None):
     """The closed-loop kernel's records for a run (all but ``k0, n, noise``), and its
     ``Recording``: the one place a scenario becomes kernel inputs.
 
@@ -252,6 +252,9 @@ def kernel_inputs(model, n_rec, decimate, record_regs, record_inputs):
         Record the firmware's registers.
     record_inputs : bool
         Record the firmware's inputs of every ISR.
+    n_inputs : int >= 0 or None
+        ISRs of inputs to allocate when ``record_inputs`` (None: every ISR of the run; a
+        streamed run holds a block, ``rdc.sim.driver.simulate``).
 
     Returns
     -------
@@ -316,7 +319,7 @@ def kernel_inputs(model, n_rec, decimate, record_regs, record_inputs):
         int(sched["delay_periods"]),
         _carrier_table(model),
     )
-    n_in = model.n_isr if record_inputs else 0
+    n_in = (model.n_isr if n_inputs is None else n_inputs) if record_inputs else 0
     regs = np.zeros(n_rec if (record_regs and not model.reference) else 0, STATE_DTYPE)
     rec = tl.Recording(
         np.zeros((len(tl.TRACE_COLUMNS), n_rec)),

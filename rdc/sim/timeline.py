@@ -154,6 +154,10 @@ CONFIG_DTYPE = np.dtype(
         ("fault_start_s", np.float64),
         ("decimate", np.int64),  # record every decimate-th ISR
         ("record_regs", np.int64),  # 1: keep the register record of recorded ISRs
+        # A streamed recording (rdc.sim.driver) holds a block of rows: the trace row and the
+        # ISR at index 0 of its buffers (0: the whole run in memory).
+        ("row_base", np.int64),
+        ("input_base", np.int64),
     ]
 )
 
@@ -306,7 +310,7 @@ def event_loop(
     n_carrier = sched.carrier.shape[0]
     ci = k0 % n_carrier
     ph = k0 % cfg.decimate
-    row = k0 // cfg.decimate
+    row = k0 // cfg.decimate - cfg.row_base
     for kk in range(n):
         k = k0 + kk
         tk = k * T
@@ -425,11 +429,12 @@ def _run_isr(k, keep, row, t_rec, t_ev, fw, adc_s, adc_c, cfg, loop, scales, cmd
         vq = velocity_reg(v_cmd_si, scales.vel_rad_s)
     i_fb = loop.i_fb
     if rec.inputs.shape[0] > 0:
-        rec.inputs[k, 0] = i_fb
-        rec.inputs[k, 1] = vq
+        ki = k - cfg.input_base
+        rec.inputs[ki, 0] = i_fb
+        rec.inputs[ki, 1] = vq
         for j in range(adc_s.shape[0]):
-            rec.inputs_adc[k, 0, j] = adc_s[j]
-            rec.inputs_adc[k, 1, j] = adc_c[j]
+            rec.inputs_adc[ki, 0, j] = adc_s[j]
+            rec.inputs_adc[ki, 1, j] = adc_c[j]
     p_before = loop.p_mech_unwrap
     if cfg.use_float != 0:
         rs = fw.ref_state
