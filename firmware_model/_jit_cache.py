@@ -68,3 +68,57 @@ def configure():
     if "numba" in sys.modules:
         sys.modules["numba"].config.CACHE_DIR = str(d)
     return str(d)
+
+
+# What a cold start compiles and roughly how long it takes on a 2-core machine
+# (benches/bench_startup.py): the closed loop with the ISR inlined.
+COLD_SECONDS = "15-40 s"
+
+
+def is_cold(index_prefix, cache_dir=None):
+    """True when numba's cache holds no compiled code of the function whose index files
+    start with ``index_prefix`` (``"<module>.<function>-"``, e.g.
+    ``"timeline.closed_loop_kernel-"``): its first call compiles.
+
+    Parameters
+    ----------
+    index_prefix : str
+        The start of the function's ``.nbi`` index file name.
+    cache_dir : str or None
+        numba's cache directory (None: ``NUMBA_CACHE_DIR``; unset: not known, not cold).
+    """
+    d = cache_dir or os.environ.get("NUMBA_CACHE_DIR")
+    if not d:
+        return False
+    try:
+        return not any(Path(d).rglob(index_prefix + "*.nbi"))
+    except OSError:
+        return False
+
+
+def announce_cold(stream, cold, what="the simulation kernels"):
+    """Tell the user, in one line on ``stream`` when it is a terminal, that a cold compile
+    is under way and roughly how long it takes; True when written.  Pipes and files (tests,
+    scripts) see nothing.
+
+    Parameters
+    ----------
+    stream : file
+        Usually ``sys.stderr``.
+    cold : bool
+        The cache holds no compiled code of ``what`` (``is_cold``).
+    what : str
+        What is compiled.
+    """
+    try:
+        tty = stream.isatty()
+    except (AttributeError, ValueError):
+        tty = False
+    if not (cold and tty):
+        return False
+    stream.write(
+        f"rdc-emu: compiling {what} for this source tree (once, about {COLD_SECONDS}; "
+        "later runs load them from the cache)\n"
+    )
+    stream.flush()
+    return True

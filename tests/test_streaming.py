@@ -7,7 +7,6 @@ import signal
 import subprocess
 import sys
 import time
-import zipfile
 
 import numpy as np
 import pytest
@@ -45,7 +44,9 @@ def _both(tmp_path, sc, reference=False):
     ("decimate", "duration", "reference"),
     [(1, 0.5, False), (3, 0.5, False), (7, 0.31, False), (1, 0.2, True), (16000, 0.5, False)],
 )
-def test_streamed_trace_is_the_in_memory_trace(tmp_path, monkeypatch, decimate, duration, reference):
+def test_streamed_trace_is_the_in_memory_trace(
+    tmp_path, monkeypatch, decimate, duration, reference
+):
     # small chunks and buffers: several flushes, a buffer boundary inside a decimation period
     monkeypatch.setattr(driver, "CHUNK", 1000)
     monkeypatch.setattr(driver, "STREAM_ISRS", 3000)
@@ -188,3 +189,28 @@ def test_cold_compile_line_only_on_a_terminal():
     line = tty.getvalue()
     assert line.count("\n") == 1 and "compil" in line and " s" in line
     assert pipe.getvalue() == ""
+
+
+def test_streamed_vectors_are_the_in_memory_vectors(tmp_path, monkeypatch):
+    from rdc.io import vectors
+
+    monkeypatch.setattr(driver, "CHUNK", 1000)
+    monkeypatch.setattr(driver, "STREAM_ISRS", 3000)
+    monkeypatch.setattr(vectors, "BLOCK_ROWS", 700)
+    model = driver.build(_scenario(run__duration_s=0.5))
+    res = driver.simulate(model, True, None, True)
+    ins = res.extra["inputs"]
+    vectors.write_vectors(
+        tmp_path / "mem",
+        model.compiled,
+        ins["adc_sin"],
+        ins["adc_cos"],
+        ins["i_fb"],
+        ins["v_cmd"],
+        res.regs,
+    )
+    vectors.stream_vectors(tmp_path / "st", driver.build(_scenario(run__duration_s=0.5)))
+    names = sorted(os.listdir(tmp_path / "mem"))
+    assert sorted(os.listdir(tmp_path / "st")) == names
+    for name in names:
+        assert (tmp_path / "st" / name).read_bytes() == (tmp_path / "mem" / name).read_bytes(), name

@@ -34,6 +34,10 @@ def main(argv=None):
     except ScenarioError as e:
         print(f"rdc-emu: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except MemoryError as e:  # one line, never a traceback (run and vectors name the run)
+        detail = str(e).splitlines()[0] if str(e) else "no details"
+        print(f"rdc-emu: error: out of memory ({detail}); nothing written", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except FirmwareCrash as e:
         print(f"rdc-emu: error: {e}; nothing written", file=sys.stderr)
         return e.exit_code

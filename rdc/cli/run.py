@@ -1,6 +1,7 @@
 """``rdc-emu run``: one scenario, several scenario files, or a C ISR in the loop."""
 
 import os
+from contextlib import contextmanager
 
 
 def add_parser(sub, parents):
@@ -39,6 +40,44 @@ def _check_export(sc, export):
         )
 
 
+@contextmanager
+def out_of_memory(sc, need=None):
+    """A MemoryError in the block becomes a ScenarioError on ``run.duration_s`` (exit 2,
+    one line: the run length and the memory it needed, never a traceback).
+
+    Parameters
+    ----------
+    sc : dict
+        The resolved scenario.
+    need : int or None
+        [B] The run's estimated peak (``rdc.io.vectors.peak_bytes``); None: that of
+        ``rdc.sim.driver.memory_estimate`` for a streamed run.
+    """
+    from rdc.errors import ScenarioError
+
+    try:
+        yield
+    except MemoryError as e:
+        run = sc["run"]
+        if need is None:
+            from rdc.sim import driver
+
+            model = driver.build(sc)
+            n_rec = driver.recorded_rows(model)[1]
+            streamed = run["record"]
+            need = driver.memory_estimate(model, n_rec, run["record"], False, streamed)["total"]
+        failed = getattr(e, "_total_size", None)  # numpy's _ArrayMemoryError
+        what = f"; an allocation of {failed / 2**30:.3g} GiB failed" if failed else ""
+        raise ScenarioError(
+            "run.duration_s",
+            run["duration_s"],
+            "a run that fits in the memory this process may use",
+            f"out of memory: the run needs about {need / 2**30:.3g} GiB at run.decimate = "
+            f"{run['decimate']}{what}: shorten it, raise run.decimate, set run.record = false "
+            "or allow the process more memory",
+        ) from None
+
+
 def run(args):
     """``rdc-emu run [SCENARIO ...]``: one scenario into ``--out``, or several (files or
     directories of ``*.toml``) into ``--out/<stem>/`` plus ``summary.csv``; with
@@ -75,7 +114,7 @@ def run(args):
     s = options.setup(args, lambda s: _check_export(s.scenario, args.export), path=path)
     # Simulated into the output set's temporary directory: a recorded run streams its
     # trace there (memory bounded whatever run.duration_s); an error or a signal removes it.
-    with output_dir(args.out, "run", args.force) as tmp:
+    with out_of_memory(s.scenario), output_dir(args.out, "run", args.force) as tmp:
         model, result, summary = simulate_scenario(
             s.scenario, args.reference == "float", path, s.firmware, stream_dir=tmp
         )
@@ -86,4 +125,3 @@ def run(args):
             export_into(tmp, args.export)
     print_table(summary, args.out)
     return 0
-

@@ -35,12 +35,14 @@ def run(args):
 
     Checked before simulating: ``--out`` (the output rule of ``rdc.io.output``), keys vectors
     would ignore (``run.decimate``, ``run.record``: refused unless default) and the memory
-    the run needs (``rdc.io.vectors.peak_bytes`` against ``MEMORY_LIMIT_BYTES``)."""
+    the run needs (``rdc.io.vectors.peak_bytes`` against ``MEMORY_LIMIT_BYTES``); a
+    MemoryError all the same is exit 2 naming the run length (``rdc.cli.run.out_of_memory``)."""
     from firmware_model.registers import STATE_DTYPE
     from rdc.cli import options
+    from rdc.cli.run import out_of_memory
     from rdc.errors import ScenarioError
-    from rdc.io.vectors import peak_bytes, write_vectors
-    from rdc.sim.driver import MEMORY_LIMIT_BYTES, build, progress_stream, simulate
+    from rdc.io.vectors import peak_bytes, stream_vectors
+    from rdc.sim.driver import MEMORY_LIMIT_BYTES, build, progress_stream
 
     s = options.setup(args, _refuse_ignored)
     sc, out_dir = s.scenario, args.out
@@ -53,21 +55,9 @@ def run(args):
             f"a vector set that fits in {MEMORY_LIMIT_BYTES / 2**30:g} GiB while written "
             f"(this one needs {need / 2**30:.3g} GiB for {model.n_isr} ISRs): shorten the run",
         )
-    res = simulate(
-        model, record_regs=True, progress=progress_stream(model.n_isr), record_inputs=True
-    )
-    ins = res.extra["inputs"]
-    res.trace.clear()  # the SI trace is not part of a vector set: free it before writing
-    write_vectors(
-        out_dir,
-        model.compiled,
-        ins["adc_sin"],
-        ins["adc_cos"],
-        ins["i_fb"],
-        ins["v_cmd"],
-        res.regs,
-        force=args.force,
-    )
+    # Streamed into the output set as it runs: memory bounded whatever run.duration_s.
+    with out_of_memory(sc, need):
+        stream_vectors(out_dir, model, force=args.force, progress=progress_stream(model.n_isr))
     print(
         f"rdc-emu vectors -> {out_dir}/  ({model.n_isr} ISRs, "
         f"{len(STATE_DTYPE.names)} registers each)"

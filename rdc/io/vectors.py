@@ -32,8 +32,9 @@ import numpy as np
 
 from firmware_model.registers import PARAM_DTYPE, STATE_DTYPE, new_state
 from firmware_model.runner import firmware_inputs
+from rdc.io import stream
 from rdc.io.output import output_dir, write_json
-from rdc.sim.driver import memory_estimate
+from rdc.sim.driver import memory_estimate, simulate, stream_rows
 
 FORMAT = "rdc-fw-vectors"
 VERSION = 1
@@ -156,18 +157,10 @@ def write_vectors(
 
     with output_dir(out_dir, "vectors", force) as tmp:
         p = compiled.params
-        _write_record(os.path.join(tmp, "params.csv"), p, PARAM_DTYPE)
-        _write_record(os.path.join(tmp, "state0.csv"), state0, STATE_DTYPE)
-        with open(os.path.join(tmp, "tables.csv"), "w", newline="\n") as f:
-            f.write("table,index,value\n")
-            for name, t in zip(TABLE_NAMES, tables, strict=True):
-                rows = np.column_stack([np.arange(t.size), t])
-                f.writelines(f"{name},{i},{v}\n" for i, v in rows.tolist())
-        header = ["isr", "i_fb", "v_cmd"]
-        header += [f"adc_sin_{j}" for j in range(n_s)] + [f"adc_cos_{j}" for j in range(n_s)]
+        _write_head(tmp, compiled, state0, tables)
         _write_csv(
             os.path.join(tmp, "inputs.csv"),
-            header,
+            _inputs_header(n_s),
             n,
             lambda k0, k1: (i_fb[k0:k1], v_cmd[k0:k1], adc_sin[k0:k1], adc_cos[k0:k1]),
         )
@@ -193,21 +186,154 @@ def write_vectors(
             trace=trace,
             **arrays,
         )
-        cfg = getattr(compiled, "config", None)
-        meta = {
-            "format": FORMAT,
-            "version": VERSION,
-            "n_isr": int(n),
-            "n_samples": int(n_s),
-            "registers": list(STATE_DTYPE.names),
-            "config": asdict(cfg) if is_dataclass(cfg) else None,
-            "replay": "build/replay DIR (make replay)",
-            "sha256": {
-                name: _sha256(os.path.join(tmp, name)) for name in (*CSV_FILES, "vectors.npz")
-            },
-        }
-        write_json(os.path.join(tmp, "meta.json"), meta)
+        _write_meta(tmp, compiled, n, n_s)
     return out_dir
+
+
+def _inputs_header(n_s):
+    header = ["isr", "i_fb", "v_cmd"]
+    return header + [f"adc_sin_{j}" for j in range(n_s)] + [f"adc_cos_{j}" for j in range(n_s)]
+
+
+def _write_head(tmp, compiled, state0, tables):
+    """params.csv, state0.csv and tables.csv (``tables``: int64, flat)."""
+    _write_record(os.path.join(tmp, "params.csv"), compiled.params, PARAM_DTYPE)
+    _write_record(os.path.join(tmp, "state0.csv"), state0, STATE_DTYPE)
+    with open(os.path.join(tmp, "tables.csv"), "w", newline="\n") as f:
+        f.write("table,index,value\n")
+        for name, t in zip(TABLE_NAMES, tables, strict=True):
+            rows = np.column_stack([np.arange(t.size), t])
+            f.writelines(f"{name},{i},{v}\n" for i, v in rows.tolist())
+
+
+def _write_meta(tmp, compiled, n, n_s):
+    cfg = getattr(compiled, "config", None)
+    meta = {
+        "format": FORMAT,
+        "version": VERSION,
+        "n_isr": int(n),
+        "n_samples": int(n_s),
+        "registers": list(STATE_DTYPE.names),
+        "config": asdict(cfg) if is_dataclass(cfg) else None,
+        "replay": "build/replay DIR (make replay)",
+        "sha256": {name: _sha256(os.path.join(tmp, name)) for name in (*CSV_FILES, "vectors.npz")},
+    }
+    write_json(os.path.join(tmp, "meta.json"), meta)
+
+
+class VectorSink:
+    """A closed-loop run's golden vectors streamed into the output set's temporary
+    directory ``tmp`` (``rdc.sim.driver.simulate(..., sink=...)``): each buffer's inputs
+    and registers appended to inputs.csv and trace.csv and to the arrays of vectors.npz
+    (``rdc.io.stream.ColumnFiles``, packed compressed by ``finish``).  The files are those
+    ``write_vectors`` writes for the same run, byte for byte.
+
+    Parameters
+    ----------
+    tmp : str
+        The output set's temporary directory.
+    compiled : rdc.scenario.firmware_map.Compiled
+        The firmware's parameters and tables.
+    n_isr : int >= 1
+        ISRs of the run (every one a vector).
+    """
+
+    def __init__(self, tmp, compiled, n_isr):
+        self.tmp, self.compiled, self.n = tmp, compiled, n_isr
+        self.n_s = n_s = int(compiled.params["n_samples"])
+        tables = [np.asarray(t).astype(np.int64).reshape(-1) for t in compiled.tables]
+        _write_head(tmp, compiled, new_state(), tables)
+        self.parts = os.path.join(tmp, ".vector-parts")
+        os.makedirs(self.parts)
+        arrays = dict(zip(TABLE_NAMES, (np.asarray(t) for t in compiled.tables), strict=True))
+        specs = [
+            ("params", PARAM_DTYPE, (1,)),
+            ("state0", STATE_DTYPE, (1,)),
+            ("adc_sin", np.int32, (n_isr, n_s)),
+            ("adc_cos", np.int32, (n_isr, n_s)),
+            ("i_fb", np.int32, (n_isr,)),
+            ("v_cmd", np.int64, (n_isr,)),
+            ("trace", STATE_DTYPE, (n_isr,)),
+        ] + [(k, v.dtype, v.shape) for k, v in arrays.items()]
+        self.files = stream.ColumnFiles(self.parts, specs)
+        params_arr = np.zeros(1, PARAM_DTYPE)
+        params_arr[0] = compiled.params
+        self.files.append("params", params_arr)
+        self.files.append("state0", np.zeros(1, STATE_DTYPE))
+        for k, v in arrays.items():
+            self.files.append(k, np.ascontiguousarray(v))
+        self.csv_in = open(os.path.join(tmp, "inputs.csv"), "w", newline="\n")  # noqa: SIM115
+        self.csv_in.write(",".join(_inputs_header(n_s)) + "\n")
+        self.csv_tr = open(os.path.join(tmp, "trace.csv"), "w", newline="\n")  # noqa: SIM115
+        self.csv_tr.write(",".join(["isr", *STATE_DTYPE.names]) + "\n")
+        self.k = 0  # ISRs written
+
+    def write(self, trace, regs, inputs, inputs_adc):
+        """One buffer of ISRs: ``regs`` (isrs,) STATE_DTYPE, ``inputs`` (isrs, 2) int64 and
+        ``inputs_adc`` (isrs, 2, N) int32 (``trace``, the SI columns, is not part of a set)."""
+        for a in range(0, inputs.shape[0], BLOCK_ROWS):
+            b = min(inputs.shape[0], a + BLOCK_ROWS)
+            adc_sin, adc_cos, i_fb, v_cmd = _inputs(
+                self.compiled,
+                inputs_adc[a:b, 0, :],
+                inputs_adc[a:b, 1, :],
+                inputs[a:b, 0],
+                inputs[a:b, 1],
+            )
+            rg = regs[a:b]
+            isr = np.arange(self.k + a, self.k + b)
+            _csv_block(self.csv_in, [isr, i_fb, v_cmd, adc_sin, adc_cos])
+            _csv_block(self.csv_tr, [isr, *(rg[f] for f in STATE_DTYPE.names)])
+            for name, v in (("adc_sin", adc_sin), ("adc_cos", adc_cos), ("i_fb", i_fb)):
+                self.files.append(name, v)
+            self.files.append("v_cmd", v_cmd)
+            self.files.append("trace", rg)
+        self.k += inputs.shape[0]
+
+    def finish(self):
+        """Close the CSV files, pack vectors.npz (compressed), write meta.json; the empty
+        SI trace (``Result.trace``)."""
+        self.csv_in.close()
+        self.csv_tr.close()
+        self.files.close()
+        self.files.pack(os.path.join(self.tmp, "vectors.npz"), compress=True)
+        os.rmdir(self.parts)
+        _write_meta(self.tmp, self.compiled, self.n, self.n_s)
+        return {}
+
+
+def stream_vectors(out_dir, model, force=False, progress=None):
+    """Simulate ``model`` closed loop and write its golden-vector set to ``out_dir`` as it
+    runs (``VectorSink``): the files of ``write_vectors``, in memory bounded whatever the
+    run's length.  The output rule of ``write_vectors`` (``rdc.io.output``).
+
+    Parameters
+    ----------
+    out_dir : str or path
+        The vector set's directory.
+    model : rdc.sim.model.Model
+        The fixed-point run (not the float twin).
+    force : bool
+        Replace ``out_dir`` even if it holds files rdc-emu did not write.
+    progress : file or None
+        A stream for a progress bar, or None.
+
+    Returns
+    -------
+    rdc.sim.driver.Result
+        The run (its trace and registers empty: they went to disk).
+    """
+    with output_dir(out_dir, "vectors", force) as tmp:
+        sink = VectorSink(tmp, model.compiled, model.n_isr)
+        res = simulate(model, True, progress, True, sink=sink)
+        if sink.k != model.n_isr:
+            raise ValueError(f"stream_vectors: {sink.k} ISRs written, {model.n_isr} run")
+    return res
+
+
+def _csv_block(f, columns):
+    block = np.column_stack(columns).astype(np.int64, copy=False)
+    np.savetxt(f, block, fmt="%d", delimiter=",")
 
 
 def read_vectors(out_dir):
@@ -257,12 +383,12 @@ def read_vectors(out_dir):
 
 
 def peak_bytes(model):
-    """Memory [bytes] ``vectors_command`` needs at its peak for ``model``: the larger of
-    simulating (the SI trace, stored once: its columns are views; every register, the
-    inputs, a chunk of noise) and writing (registers and inputs, then
-    ``write_peak_bytes``; the SI trace is freed before).  It must stay >= the real peak:
-    ``tests/test_vectors_cli.py`` measures it with tracemalloc.  The simulation's buffers
-    are those of ``rdc.sim.driver.memory_estimate`` (one memory model).
+    """Memory [bytes] ``vectors_command`` needs at its peak for ``model``, streamed
+    (``stream_vectors``): the simulation's buffers of ``rdc.sim.driver.STREAM_ISRS`` ISRs
+    (``rdc.sim.driver.memory_estimate``: the SI trace rows, registers, inputs, a chunk of
+    noise; one memory model) and writing one buffer (``write_peak_bytes`` of its ISRs).
+    The same for every run length.  It must stay >= the real peak:
+    ``tests/test_vectors_cli.py`` measures it with tracemalloc.
 
     Parameters
     ----------
@@ -270,6 +396,7 @@ def peak_bytes(model):
     """
     n = model.n_isr
     n_s = int(model.compiled.params["n_samples"])
-    need = memory_estimate(model, n, True, True)
-    kept = need["registers"] + need["inputs"]
-    return kept + max(need["trace"] + need["noise"], write_peak_bytes(n, n_s))
+    need = memory_estimate(model, n, True, True, streamed=True)
+    held = need["trace"] + need["registers"] + need["inputs"] + need["noise"] + need["blocks"]
+    isrs = stream_rows(model)[0]
+    return held + write_peak_bytes(isrs, n_s) + isrs * STATE_DTYPE.itemsize

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from firmware_model._jit_cache import announce_cold, is_cold
 from firmware_model.reference import REF_STATE_DTYPE
 from firmware_model.registers import STATE_DTYPE
 from rdc.progress import Progress, shown
@@ -280,6 +281,8 @@ def simulate(model, record_regs=True, progress=None, record_inputs=False, sink=N
     # matters for the many short runs of a sweep).
     tc = time.perf_counter()
     if not kernel.signatures:
+        prefix = f"{kernel.__module__.rsplit('.', 1)[-1]}.{kernel.__name__}-"
+        announce_cold(sys.stderr, is_cold(prefix))  # one line, on a terminal only
         step(0, 0, np.zeros((0, n_s, 2)))
     compile_s = time.perf_counter() - tc
     if streamed:
