@@ -58,18 +58,17 @@ def test_vectors_refuses_ignored_run_keys(tmp_path, capsys):
 
 
 def test_vectors_memory_check_holds_for_the_real_peak(tmp_path, capsys):
-    """770 s would need ~6 GB (every register and input of 12 M ISRs, plus the trace
-    simulate keeps): refused before simulating; and a modest run's measured peak stays
-    within the estimate the check uses."""
+    """A vector set is streamed as it runs (rdc.io.vectors.stream_vectors): the memory a
+    770 s run needs (12 M ISRs) is that of a 0.25 s run; and a modest run's measured peak
+    stays within the estimate the check uses."""
     import tracemalloc
 
     from rdc.io.vectors import peak_bytes
 
     out = tmp_path / "vec"
-    assert main(["vectors", "--out", str(out), "--set", "run.duration_s=770"]) == 2
-    err = capsys.readouterr().err
-    assert "run.duration_s" in err and "GiB" in err
-    assert not out.exists()
+    long = peak_bytes(build(scn.load(None, ["run.duration_s=770"])))
+    assert long == peak_bytes(build(scn.load(None, ["run.duration_s=10"])))
+    assert long < 256 * 2**20
     sets = ["run.duration_s=0.25", "resolver.noise_v_rms=0.001"]
     args = ["vectors", "--out", str(out)] + [x for s in sets for x in ("--set", s)]
     assert main(args) == 0  # compile outside the measurement

@@ -15,6 +15,7 @@ writer in the chunks ``numpy.lib.format.write_array`` uses (16 MiB), so a compre
 member deflates to the same bytes.  ``tests/test_streaming.py`` compares them.
 """
 
+import io
 import os
 import shutil
 import zipfile
@@ -42,8 +43,6 @@ def free_bytes(path):
 def npy_header(dtype, shape):
     """The ``.npy`` header ``np.save`` writes for a C-ordered array of ``dtype`` and
     ``shape`` (format 1.0: every header of this project fits)."""
-    import io
-
     d = {"descr": npy_format.dtype_to_descr(np.dtype(dtype)), "fortran_order": False}
     d["shape"] = tuple(int(s) for s in shape)
     buf = io.BytesIO()
@@ -114,14 +113,14 @@ class ColumnFiles:
         with zipfile.ZipFile(npz_path, mode="w", compression=mode, allowZip64=True) as zf:
             for name, dt, _ in self.specs:
                 chunk = max(NPY_WRITE_BYTES // dt.itemsize, 1) * dt.itemsize
+                left = os.path.getsize(self.path(name)) - self.offsets[name]
                 with zf.open(name + ".npy", "w", force_zip64=True) as out:
                     with open(self.path(name), "rb") as f:
                         out.write(f.read(self.offsets[name]))
-                        while True:
-                            data = f.read(chunk)
-                            if not data:
-                                break
+                        while left > 0:  # read(n) allocates n bytes first: no more than left
+                            data = f.read(min(chunk, left))
                             out.write(data)
+                            left -= len(data)
                 os.remove(self.path(name))
 
 

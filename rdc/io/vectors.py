@@ -399,4 +399,7 @@ def peak_bytes(model):
     need = memory_estimate(model, n, True, True, streamed=True)
     held = need["trace"] + need["registers"] + need["inputs"] + need["noise"] + need["blocks"]
     isrs = stream_rows(model)[0]
-    return held + write_peak_bytes(isrs, n_s) + isrs * STATE_DTYPE.itemsize
+    # one block written (write_peak_bytes of a buffer, less its npz term), and vectors.npz
+    # packed from the parts through one chunk of its largest member and the deflated copy
+    block = write_peak_bytes(isrs, n_s) - 2 * min(16 * 2**20, isrs * STATE_DTYPE.itemsize)
+    return held + block + 2 * min(16 * 2**20, n * STATE_DTYPE.itemsize)
