@@ -143,7 +143,7 @@ def memory_estimate(model, n_rec, record_regs, record_inputs, streamed=False):
     sc = model.scenario
     n_s = sc["adc"]["samples_per_isr"]
     reg_size = (REF_STATE_DTYPE if model.reference else STATE_DTYPE).itemsize
-    n_in = model.n_isr
+    n_in, n_full = model.n_isr, n_rec
     if streamed:
         n_in, n_rec = stream_rows(model)
     need = {
@@ -156,7 +156,7 @@ def memory_estimate(model, n_rec, record_regs, record_inputs, streamed=False):
         # a buffer's register fields made contiguous, one at a time, as they are written
         need["blocks"] = n_rec * 8
     if sc["run"]["record"]:
-        need["npz"] = 3 * min(n_rec * 8, NPZ_CHUNK_BYTES)
+        need["npz"] = 3 * min(n_full * 8, NPZ_CHUNK_BYTES)  # a chunk of a whole column
         rows = min(n_rec, PLOT_READ_ROWS) if streamed else n_rec
         need["plot"] = PLOT_FIXED_BYTES + rows * PLOT_BYTES_PER_ROW
     need["total"] = sum(need.values())
