@@ -98,9 +98,13 @@ def test_default_text_uncommented_examples_are_valid():
     # "# key = value" and "# [motion]" are the commented-out settings; uncomment them all.
     setting = re.compile(r"^# (\[motion\]|[a-z_]+ = .*)$")
     lines = [setting.sub(r"\1", line) for line in DEFAULT_SCENARIO_TEXT.splitlines()]
-    sc = loads("\n".join(lines))
+    # motion.max_speed_rpm's example has an effect only on a ramp (kind = "constant" refuses it).
+    with pytest.raises(ScenarioError) as e:
+        loads("\n".join(lines))
+    assert e.value.key == "motion.max_speed_rpm" and 'motion.kind = "ramp"' in str(e.value)
+    sc = loads("\n".join(lines), ["motion.kind=ramp"])
     assert sc["motion"] == {
-        "kind": "constant",
+        "kind": "ramp",
         "speed_rpm": 0.0,
         "amplitude_deg": 0.0,
         "frequency_hz": 0.0,

@@ -26,6 +26,7 @@ import numpy as np
 
 from rdc import scenario as scn
 from rdc.errors import SweepError
+from rdc.scenario.rules import inert_because
 
 __all__ = [
     "GRID_KINDS",
@@ -249,10 +250,25 @@ def validate_all(sweep):
     """Load every scenario of the sweep (the same checks and messages as ``rdc-emu run``);
     the first bad one raises SweepError naming the axis and the scenario index.
 
+    An axis over a key that has no effect in one of the scenarios (such as
+    ``firmware.cordic_iterations`` where ``firmware.angle`` is a CMSIS one, see
+    :data:`rdc.scenario.rules.EFFECTS`) is an error too, even at its default value: its
+    rows there would be identical.
+
     Parameters
     ----------
     sweep : Sweep
         The resolved sweep.
     """
     for i in range(sweep.count):
-        sweep.scenario(i)
+        sc = sweep.scenario(i)
+        for a in sweep.axes:
+            now = inert_because(sc, a.key)
+            if now is not None:
+                raise SweepError(
+                    f"axes.{a.key}",
+                    sweep.axis_values(i)[a.key],
+                    "an axis over a key that has an effect in every scenario",
+                    f"has no effect with {now} (scenario {i} of the sweep {sweep.source}): "
+                    "its rows would be identical; remove the axis or fix that setting",
+                )

@@ -19,7 +19,7 @@ from rdc.fmt import fmt_value as _fmt_value
 from rdc.scenario.firmware_map import check_firmware
 from rdc.scenario.schema import FIELDS, ScenarioError
 
-__all__ = ["RULES", "Rule", "rules_for"]
+__all__ = ["EFFECTS", "EFFECTS_BY_KEY", "RULES", "Effect", "Rule", "inert_because", "rules_for"]
 
 _PERIOD = "the ISR period 1e6 / run.isr_hz"
 
@@ -192,32 +192,136 @@ def _unused_under_motion(section, why):
     return check
 
 
-# The [motion] keys only some kinds read, and those kinds: set under another kind they are
-# refused.  (motion.max_speed_rpm, which changes nothing without an acceleration, is not:
-# the commented default file shows its example, and uncommented it must stay valid.)
-_MOTION_KEY_KINDS = {
-    "acceleration_rps2": ("ramp",),
-    "start_s": ("ramp", "step"),
-}
+@dataclass(frozen=True)
+class Effect:
+    """Key ``key`` has an effect only when ``used(sc)``: elsewhere it must keep its
+    default, or a scenario (or a sweep axis over it) would set something that changes
+    nothing.
+
+    Parameters
+    ----------
+    key : str
+        The scenario key ``"section.key"``.
+    when : str
+        The setting under which it has an effect, as the messages and the reference page
+        state it (e.g. ``'firmware.angle = "cordic"'``).
+    by : tuple of str
+        The keys ``when`` is made of, whose values the message names.
+    used : callable
+        ``used(sc)``: True if ``key`` has an effect in the resolved scenario ``sc``.
+    """
+
+    key: str
+    when: str
+    by: tuple
+    used: object
 
 
-def _motion_key_used(key):
-    kinds = _MOTION_KEY_KINDS[key]
+def _kinds(section, kinds):
+    """``used`` of a key that only ``section.kind`` in ``kinds`` reads."""
+    return lambda sc: sc[section]["kind"] in kinds
+
+
+def _kind_effect(section, key, kinds):
+    """The Effect of ``section.key``, which only ``section.kind`` in ``kinds`` reads."""
+    if "none" in FIELDS[section]["kind"].choices and len(kinds) + 1 == len(
+        FIELDS[section]["kind"].choices
+    ):
+        when = f'{section}.kind is not "none"'
+    else:
+        when = f"{section}.kind = " + " or ".join(f'"{k}"' for k in kinds)
+    return Effect(f"{section}.{key}", when, (f"{section}.kind",), _kinds(section, kinds))
+
+
+_CMD_ON = ("velocity_step", "velocity_sine", "velocity_chirp", "velocity_ramp")
+_DIST_ON = ("step", "sine", "chirp")
+
+#: Every key that has an effect only under some setting of other keys, and that setting.
+#: (A section that is absent, ``[motion]`` under closed loop, has no keys to check;
+#: ``[command]`` and ``[disturbance]`` under ``[motion]`` keep their defaults by the rules
+#: above.  ``firmware.kt_over_j_est`` is not here although only the observer and the
+#: decoupling read it: a sweep over it for both converter structures, as
+#: ``examples/robustness.toml``, has the traditional loop's rows as the reference.)
+EFFECTS = (
+    _kind_effect("motion", "amplitude_deg", ("sine", "chirp", "step")),
+    _kind_effect("motion", "frequency_hz", ("sine", "chirp")),
+    _kind_effect("motion", "acceleration_rps2", ("ramp",)),
+    _kind_effect("motion", "max_speed_rpm", ("ramp",)),
+    _kind_effect("motion", "start_s", ("ramp", "step")),
+    _kind_effect("command", "amplitude_rpm", _CMD_ON),
+    _kind_effect("command", "frequency_hz", ("velocity_sine", "velocity_chirp")),
+    _kind_effect("command", "start_s", _CMD_ON),
+    _kind_effect("command", "ramp_rpm_per_s", ("velocity_ramp",)),
+    _kind_effect("disturbance", "amplitude_nm", _DIST_ON),
+    _kind_effect("disturbance", "frequency_hz", ("sine", "chirp")),
+    _kind_effect("disturbance", "start_s", _DIST_ON),
+    Effect("resolver.fault_start_s", 'resolver.fault is not "none"', ("resolver.fault",),
+           lambda sc: sc["resolver"]["fault"] != "none"),
+    Effect("firmware.kii", 'firmware.rdc = "observer"', ("firmware.rdc",),
+           lambda sc: sc["firmware"]["rdc"] == "observer"),
+    Effect("firmware.kii_fraction", 'firmware.rdc = "observer" and firmware.kii absent',
+           ("firmware.rdc", "firmware.kii"),
+           lambda sc: sc["firmware"]["rdc"] == "observer" and sc["firmware"]["kii"] is None),
+    Effect("firmware.feedforward", 'firmware.rdc = "observer"', ("firmware.rdc",),
+           lambda sc: sc["firmware"]["rdc"] == "observer"),
+    Effect("firmware.cordic_iterations", 'firmware.angle = "cordic"', ("firmware.angle",),
+           lambda sc: sc["firmware"]["angle"] == "cordic"),
+    Effect("firmware.dc_shift", "firmware.dc_offset_removal = true",
+           ("firmware.dc_offset_removal",), lambda sc: sc["firmware"]["dc_offset_removal"]),
+    Effect("firmware.decoupling_filter_hz", "firmware.decoupling = true",
+           ("firmware.decoupling",), lambda sc: sc["firmware"]["decoupling"]),
+)  # fmt: skip
+
+#: ``EFFECTS_BY_KEY[name]`` -> the Effect of ``"section.key"`` (keys that always act: absent).
+EFFECTS_BY_KEY = {e.key: e for e in EFFECTS}
+
+
+def _get(sc, name):
+    section, key = name.split(".")
+    return sc[section][key]
+
+
+def inert_because(sc, name):
+    """Why key ``name`` has no effect in ``sc``, or ``None`` if it has one.
+
+    Parameters
+    ----------
+    sc : dict
+        A resolved scenario (values type- and range-checked).
+    name : str
+        A scenario key ``"section.key"``.
+
+    Returns
+    -------
+    str or None
+        ``'firmware.angle = "cmsis_q31"'`` (the values of the keys that make it inert), or
+        ``None`` when the key acts (or its section is absent from ``sc``).
+    """
+    e = EFFECTS_BY_KEY.get(name)
+    if e is None or name.split(".")[0] not in sc or e.used(sc):
+        return None
+    return ", ".join(f"{k} = {_fmt_value(_get(sc, k))}" for k in e.by)
+
+
+def _default_text(f):
+    return "absent" if f.default is None else f"{_fmt_value(f.default)} (the default)"
+
+
+def _effect_check(e):
+    f = FIELDS[e.key.split(".")[0]][e.key.split(".")[1]]
 
     def check(sc):
-        mo = sc.get("motion")
-        if mo is None or mo["kind"] in kinds or mo[key] == FIELDS["motion"][key].default:
+        if f.section not in sc or sc[f.section][f.key] == f.default:
             return
-        f = FIELDS["motion"][key]
-        default = "absent" if f.default is None else f"{_fmt_value(f.default)} (the default)"
-        which = " or ".join(f'"{k}"' for k in kinds)
-        raise ScenarioError(
-            f.name,
-            mo[key],
-            f"{default} unless motion.kind = {which}",
-            f"must be {default} unless motion.kind = {which}: motion.kind = "
-            f"{_fmt_value(mo['kind'])} does not use it",
-        )
+        now = inert_because(sc, e.key)
+        if now is not None:
+            default = _default_text(f)
+            raise ScenarioError(
+                e.key,
+                sc[f.section][f.key],
+                f"{default} unless {e.when}",
+                f"must be {default} unless {e.when}: with {now} it has no effect; remove it",
+            )
 
     return check
 
@@ -274,12 +378,8 @@ RULES = (
         ),
     ),
     *(
-        Rule(
-            f"motion.{key}",
-            "unused (default) unless motion.kind = " + " or ".join(kinds),
-            _motion_key_used(key),
-        )
-        for key, kinds in _MOTION_KEY_KINDS.items()
+        Rule(e.key, f"no effect (keep the default) unless {e.when}", _effect_check(e))
+        for e in EFFECTS
     ),
     Rule(
         "motion.max_speed_rpm",
