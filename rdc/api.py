@@ -106,7 +106,15 @@ def _count(name, value, what):
 
 def load(scenario=None, overrides=()):
     """A resolved scenario from ``None`` (the default), a TOML path, or a dict of sections
-    ``{"firmware": {"rdc": "traditional"}, ...}``, plus ``--set``-style overrides."""
+    ``{"firmware": {"rdc": "traditional"}, ...}``, plus ``--set``-style overrides.
+
+    Parameters
+    ----------
+    scenario : None, str, os.PathLike or dict
+        The default scenario, a TOML file, or a dict of sections.
+    overrides : iterable of str
+        ``section.key=value`` texts applied last (as ``--set``).
+    """
     overrides = _overrides(overrides)
     if scenario is None or isinstance(scenario, str | Path):
         return scn.load(scenario, overrides)
@@ -118,7 +126,21 @@ def run(scenario=None, overrides=(), reference=False, firmware_c=None, cflags=""
     ``run.record``; a simulation that does not stay finite raises ScenarioError); a
     :class:`RunResult`.  Raises ScenarioError on bad input.  ``firmware_c``: C sources or
     a ``.so`` of an ISR (``rdc_sil.h``) run in place of the model (``rdc-emu run
-    --firmware-c``; raises ``rdc.sil.FirmwareCrash`` if it crashes)."""
+    --firmware-c``; raises ``rdc.sil.FirmwareCrash`` if it crashes).
+
+    Parameters
+    ----------
+    scenario : None, str, os.PathLike or dict
+        As in :func:`load`.
+    overrides : iterable of str
+        As in :func:`load`.
+    reference : bool
+        Run the float twin of the firmware instead of the fixed-point model.
+    firmware_c : str, os.PathLike or list of them, optional
+        C sources or one prebuilt ``.so`` of an ISR.
+    cflags : str
+        Extra compiler flags for ``firmware_c``.
+    """
     from rdc.io.summary import simulate_scenario
 
     reference = _reference(reference)
@@ -148,6 +170,27 @@ def sweep(
 
     Local on all cores by default (``processes``), on Dask with ``workers`` (a local
     cluster), ``scheduler`` (an address) or ``client`` (a ``distributed.Client``).
+
+    Parameters
+    ----------
+    spec : str or os.PathLike
+        The sweep file.
+    out : str or os.PathLike
+        The output directory (resumable store).
+    workers : int, optional
+        Dask workers of a local cluster.
+    scheduler : str, optional
+        Address of a Dask scheduler.
+    client : distributed.Client, optional
+        A Dask client to run on.
+    processes : int, optional
+        Local worker processes (default: one per core).
+    yes : bool
+        Run more than ``MAX_SCENARIOS`` scenarios.
+    force : bool
+        Replace a different sweep in ``out``.
+    progress : callable, optional
+        ``progress(done, total)`` as scenarios finish.
     """
     from rdc.exec.sweep import run_sweep
     from rdc.exec.sweep_parse import load_sweep

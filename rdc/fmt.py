@@ -12,7 +12,15 @@ import math
 def fmt_value(v, limit=160, _depth=0):
     """A value written as TOML would write it (strings quoted, bools lower case), at most
     ``limit`` characters; nesting deeper than 4 levels is shown as ``...`` and integers
-    beyond 64 bits in hex (``str`` refuses more than 4300 digits)."""
+    beyond 64 bits in hex (``str`` refuses more than 4300 digits).
+
+    Parameters
+    ----------
+    v : object
+        The value (str, bool, int, float, list, dict, None, ...).
+    limit : int > 0
+        At most this many characters (longer text ends with ``...``).
+    """
     if _depth > 4:
         return "..."
     if isinstance(v, bool):
@@ -38,7 +46,13 @@ def fmt_value(v, limit=160, _depth=0):
 
 
 def fmt_num(x):
-    """A bound or derived number, short: 4000 not 4000.0, 0.0002 not 2e-4."""
+    """A bound or derived number, short: 4000 not 4000.0, 0.0002 not 2e-4.
+
+    Parameters
+    ----------
+    x : float or int
+        The number.
+    """
     if isinstance(x, float) and x.is_integer() and abs(x) < 1e15:
         return str(int(x))
     if isinstance(x, float):
@@ -49,7 +63,13 @@ def fmt_num(x):
 
 
 def type_name(v):
-    """``"an integer"``, ``"a string"``, ... for an error message."""
+    """``"an integer"``, ``"a string"``, ... for an error message.
+
+    Parameters
+    ----------
+    v : object
+        The value.
+    """
     for t, name in ((bool, "a bool"), (str, "a string"), (int, "an integer"), (float, "a float")):
         if isinstance(v, t):
             return name
@@ -62,7 +82,15 @@ def type_name(v):
 
 def fmt_metric(v, unit=""):
     """A figure of a printed summary table: ``-`` for None, floats to 4 significant
-    digits, then ``unit`` (e.g. ``" s"``)."""
+    digits, then ``unit`` (e.g. ``" s"``).
+
+    Parameters
+    ----------
+    v : float, int or None
+        The figure.
+    unit : str
+        Appended to a number.
+    """
     if v is None:
         return "-"
     if isinstance(v, float):
@@ -72,7 +100,13 @@ def fmt_metric(v, unit=""):
 
 def csv_cell(v):
     """A value as a CSV cell: empty for None, floats by ``repr`` (they read back exactly),
-    ``true``/``false`` for bools."""
+    ``true``/``false`` for bools.
+
+    Parameters
+    ----------
+    v : object
+        The value.
+    """
     if v is None:
         return ""
     if isinstance(v, bool):
@@ -82,7 +116,13 @@ def csv_cell(v):
 
 def finite_or_none(o):
     """``o`` with every non-finite float, in nested dicts, lists and tuples too, replaced
-    by None (JSON has no inf or NaN); tuples become lists."""
+    by None (JSON has no inf or NaN); tuples become lists.
+
+    Parameters
+    ----------
+    o : object
+        A JSON-able value (dicts, lists, tuples, floats, ...).
+    """
     if isinstance(o, dict):
         return {k: finite_or_none(v) for k, v in o.items()}
     if isinstance(o, list | tuple):

@@ -61,7 +61,15 @@ class Progress:
             )
 
     def update(self, n=1, desc=None):
-        """Advance by ``n`` steps; ``desc`` replaces the label (e.g. the step now run)."""
+        """Advance by ``n`` steps; ``desc`` replaces the label (e.g. the step now run).
+
+        Parameters
+        ----------
+        n : int >= 0
+            Steps done since the last update.
+        desc : str, optional
+            The new label.
+        """
         if self.bar is not None:
             if desc is not None:
                 self.bar.set_description_str(desc, refresh=n == 0)

@@ -114,6 +114,12 @@ def scenarios(draw):
         "plant.coulomb_nm": draw(st.sampled_from([0.0, 0.0, 0.02])),
         "plant.latency_us": draw(st.sampled_from([None, T_us, 1.5 * T_us, 2.5 * T_us])),
     }
+    # A key the drawn settings make inert is refused (rdc.scenario.rules.EFFECTS): keep it
+    # at its default there.
+    if o["firmware.angle"] != "cordic":
+        o["firmware.cordic_iterations"] = None
+    if o["command.kind"] != "velocity_sine":
+        o["command.frequency_hz"] = None
     if draw(st.booleans()):
         o["disturbance.kind"] = "step"
         o["disturbance.amplitude_nm"] = draw(st.floats(-0.5, 0.5))

@@ -46,24 +46,50 @@ LSB16_DEG = 360.0 / 65536
 
 def resolution_for(adc_bits):
     """The AD2S1210 resolution matching an ``adc_bits`` ADC: the nearest of 10/12/14/16
-    (ties upwards)."""
+    (ties upwards).
+
+    Parameters
+    ----------
+    adc_bits : int in 8..16
+        Resolution of the scenario's ADC [bit].
+    """
     return min(TABLE_29, key=lambda n: (abs(n - adc_bits), -n))
 
 
 def transfer(bits):
-    """Closed loop ``H(s) = Ka (1 + s t1) / (t2 s^3 + s^2 + Ka t1 s + Ka)`` as (num, den)."""
+    """Closed loop ``H(s) = Ka (1 + s t1) / (t2 s^3 + s^2 + Ka t1 s + Ka)`` as (num, den).
+
+    Parameters
+    ----------
+    bits : {10, 12, 14, 16}
+        The AD2S1210's resolution setting [bit].
+    """
     t1, t2, ka = TABLE_29[bits]
     return [ka * t1, ka], [t2, 1.0, ka * t1, ka]
 
 
 def response(bits, f):
-    """``H(j 2 pi f)`` at frequencies ``f`` [Hz]."""
+    """``H(j 2 pi f)`` at frequencies ``f`` [Hz].
+
+    Parameters
+    ----------
+    bits : {10, 12, 14, 16}
+        The AD2S1210's resolution setting [bit].
+    f : array_like of float >= 0
+        Frequencies [Hz].
+    """
     num, den = transfer(bits)
     return signal.freqs(num, den, 2 * np.pi * np.asarray(f, float))[1]
 
 
 def bandwidth(bits):
-    """-3 dB frequency [Hz] and peaking [dB] of ``H`` (fine log grid, then interpolated)."""
+    """-3 dB frequency [Hz] and peaking [dB] of ``H`` (fine log grid, then interpolated).
+
+    Parameters
+    ----------
+    bits : {10, 12, 14, 16}
+        The AD2S1210's resolution setting [bit].
+    """
     t1, t2, ka = TABLE_29[bits]
     f = np.geomspace(1e-3, 100.0, 20001) * math.sqrt(ka) / (2 * math.pi)
     mag = 20 * np.log10(np.abs(response(bits, f)))
@@ -75,7 +101,15 @@ def bandwidth(bits):
 
 def step_response(bits, t):
     """Unit step response of ``H`` at times ``t`` [s], in closed form: the residues of
-    ``H(s) / s`` at its (distinct) poles."""
+    ``H(s) / s`` at its (distinct) poles.
+
+    Parameters
+    ----------
+    bits : {10, 12, 14, 16}
+        The AD2S1210's resolution setting [bit].
+    t : array_like of float >= 0
+        Times after the step [s].
+    """
     num, den = transfer(bits)
     r, p, _ = signal.residue(num, np.polymul(den, [1.0, 0.0]))
     return np.real(np.exp(np.outer(np.asarray(t, float), p)) @ r)
@@ -83,7 +117,17 @@ def step_response(bits, t):
 
 def settling_s(bits, step_deg, band_deg):
     """Time [s] after which the linear step response of ``step_deg`` stays within
-    ``band_deg`` of its final value (the small-signal response; ``H(0) = 1``)."""
+    ``band_deg`` of its final value (the small-signal response; ``H(0) = 1``).
+
+    Parameters
+    ----------
+    bits : {10, 12, 14, 16}
+        The AD2S1210's resolution setting [bit].
+    step_deg : float > 0
+        Step height [deg].
+    band_deg : float > 0
+        Half-width of the settling band [deg].
+    """
     _, den = transfer(bits)
     slow = min(abs(np.roots(den).real))
     t = np.linspace(0.0, 40.0 / slow, 200001)
@@ -98,7 +142,13 @@ def _entry(value, conditions, published=None, analytic=None):
 def figures(bits):
     """The datasheet's figures for the AD2S1210 at ``bits``: each ``{"value", "conditions",
     "published", "analytic"}`` (``value``: the published figure where there is one, else
-    the analytic one, else None)."""
+    the analytic one, else None).
+
+    Parameters
+    ----------
+    bits : {10, 12, 14, 16}
+        The AD2S1210's resolution setting [bit].
+    """
     t1, t2, ka = TABLE_29[bits]
     loop = (
         f"Ka = {ka:.4g} 1/s^2, t1 = {t1 * 1e3:g} ms, t2 = {t2 * 1e6:g} us ({CITE}, Table 29, p. 33)"

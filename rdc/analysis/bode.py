@@ -13,7 +13,19 @@ from rdc.scenario.schema import FIELDS
 
 
 def analytic_overlays(sc, response, f, g):
-    """(label, h) curves from the quantised gains ``g``, where an analytic form exists."""
+    """(label, h) curves from the quantised gains ``g``, where an analytic form exists.
+
+    Parameters
+    ----------
+    sc : dict
+        The resolved scenario.
+    response : str
+        The measured response (``rdc.analysis.freqresp.RESPONSES``).
+    f : ndarray of float > 0
+        Frequencies [Hz].
+    g : dict
+        The compiled firmware's quantised SI gains (``Compiled.gains``).
+    """
     isr = sc["run"]["isr_hz"]
     out = []
     if response == "sensor-position":
@@ -79,13 +91,33 @@ def lowest_from_hz():
 
 def estimate_s(f, isr_hz, repeats=2):
     """Estimated wall time [s] of measuring at frequencies ``f`` (``repeats`` dwells per
-    frequency: the check at half the excitation doubles them)."""
+    frequency: the check at half the excitation doubles them).
+
+    Parameters
+    ----------
+    f : ndarray of float > 0
+        Frequencies to measure [Hz].
+    isr_hz : float > 0
+        The ISR rate [Hz].
+    repeats : int >= 1
+        Dwells per frequency.
+    """
     n_isr = sum(round(_dwell_s(float(x)) * isr_hz) for x in f) * repeats
     return n_isr * COST_PER_ISR_S + len(f) * repeats * COST_PER_DWELL_S, n_isr
 
 
 def check_estimate(f, isr_hz, yes):
-    """Refuse (exit 2) before starting a measurement estimated to exceed TIME_LIMIT_S."""
+    """Refuse (exit 2) before starting a measurement estimated to exceed TIME_LIMIT_S.
+
+    Parameters
+    ----------
+    f : ndarray of float > 0
+        Frequencies to measure [Hz].
+    isr_hz : float > 0
+        The ISR rate [Hz].
+    yes : bool
+        True (``--yes``): run however long the estimate.
+    """
     t, n_isr = estimate_s(f, isr_hz)
     if t > TIME_LIMIT_S and not yes:
         raise scn.ScenarioError(
@@ -111,6 +143,18 @@ _EXCITATION_KEYS = tuple(f.name for sec in ("command", "disturbance") for f in F
 
 
 def refuse_ignored_settings(sc, response, command):
+    """Refuse (ScenarioError, exit 2) the settings a frequency-response measurement would ignore.
+
+    Parameters
+    ----------
+    sc : dict
+        The resolved scenario.
+    response : str
+        The response to measure: a ``sensor-*`` one prescribes its own sine motion (only
+        ``motion.speed_rpm`` is used), the others measure the closed loop (no ``[motion]``).
+    command : str
+        The command named in the message (``"bode"``, ``"tune"``).
+    """
     refuse_ignored(sc, _RUN_IGNORED, command, _WHY)
     refuse_ignored(
         sc,

@@ -60,7 +60,13 @@ def fit_ellipse(x, y):
     """Fit the envelope ellipse to ``x = sin_res``, ``y = cos_res`` (fractions of ADC full
     scale).  Returns a dict: ``offset_sin``, ``offset_cos``, ``amp_sin``, ``amp_cos``,
     ``gain_cos`` (a / b), ``quadrature_deg``, their 1-sigma ``sigma_*`` and the
-    ``residual_rms`` (fraction of full scale) and ``points``."""
+    ``residual_rms`` (fraction of full scale) and ``points``.
+
+    Parameters
+    ----------
+    x, y : ndarray of float
+        Demodulated SIN and COS envelopes [fraction of ADC full scale], one per ISR.
+    """
     x = np.asarray(x, float)
     y = np.asarray(y, float)
     m = np.column_stack([x * x, x * y, y * y, x, y])
@@ -103,7 +109,19 @@ def carrier_phase(adc_sin, adc_cos, env_sin, env_cos, cfg, isr_index=None):
     the samples see a single carrier phase (not observable).  ``isr_index``: the ISR number
     of each row (default 0, 1, ...): the carrier's phase at a row depends on it modulo
     ``isr_hz / excitation_hz``, so rows left out before must be counted (an odd number
-    dropped at a ratio of 2 would turn the estimate by 180 deg)."""
+    dropped at a ratio of 2 would turn the estimate by 180 deg).
+
+    Parameters
+    ----------
+    adc_sin, adc_cos : ndarray of int, shape (n_isr, N)
+        The firmware's ADC codes of each ISR's samples.
+    env_sin, env_cos : ndarray of float, shape (n_isr,)
+        The demodulated envelopes [fraction of ADC full scale].
+    cfg : firmware_model.params.FirmwareConfig
+        The firmware's configuration (sample instants, carrier ratio).
+    isr_index : ndarray of int, optional
+        The ISR number of each row.
+    """
     n, n_s = adc_sin.shape
     if n_s < 2:
         return None
@@ -145,7 +163,13 @@ def neutral_overrides():
 
 def motion_overrides(sc):
     """Prescribed slow constant-speed motion over ``TURNS`` electrical turns after
-    ``SETTLE_S``; the command and disturbance back at their defaults (unused)."""
+    ``SETTLE_S``; the command and disturbance back at their defaults (unused).
+
+    Parameters
+    ----------
+    sc : dict
+        The resolved scenario.
+    """
     pp = sc["resolver"]["pole_pairs"]
     out = [(s, f.key, f.default) for s in ("command", "disturbance") for f in FIELDS[s].values()]
     out += [
@@ -169,7 +193,16 @@ def _simulate(sc):
 
 def measure(sc, capture=None):
     """Run the firmware (compensation off) on the scenario's calibration motion or on a
-    capture ``(cap, sc)``; ``(compiled, trace, regs, adc_sin, adc_cos, skip_s)``."""
+    capture ``(cap, sc)``; ``(compiled, trace, regs, adc_sin, adc_cos, skip_s)``.
+
+    Parameters
+    ----------
+    sc : dict
+        The resolved scenario.
+    capture : tuple, optional
+        ``(cap, sc)``: a capture (:func:`rdc.analysis.capture_io.read_capture`) and its
+        scenario, run instead of the calibration motion.
+    """
     if capture is None:
         return (*_simulate(sc), SETTLE_S)
     compiled = compile_firmware(sc)
@@ -202,7 +235,15 @@ def _refuse_clipped(compiled, adc_sin, adc_cos, regs, capture):
 
 def estimate(sc, capture=None):
     """The calibration of a resolved scenario (or capture): ``(fit, settings, data)`` with
-    the ellipse fit, the ``[firmware]`` settings to apply and the measured run."""
+    the ellipse fit, the ``[firmware]`` settings to apply and the measured run.
+
+    Parameters
+    ----------
+    sc : dict
+        The resolved scenario.
+    capture : tuple, optional
+        ``(cap, sc)``, as in :func:`measure`.
+    """
     data = measure(sc, capture)
     compiled, trace, regs, adc_sin, adc_cos, skip = data
     rows = np.asarray(trace["t"]) >= trace["t"][0] + skip
@@ -230,7 +271,13 @@ def estimate(sc, capture=None):
 
 
 def settings_toml(settings):
-    """``calibration.toml``: the estimated ``firmware.comp_*`` settings as an overlay."""
+    """``calibration.toml``: the estimated ``firmware.comp_*`` settings as an overlay.
+
+    Parameters
+    ----------
+    settings : dict
+        ``{"comp_offset_sin": ..., ...}``: the estimated ``[firmware]`` settings.
+    """
     lines = ["# rdc-emu calibrate: apply with  rdc-emu run SCENARIO --overlay calibration.toml"]
     lines.append("[firmware]")
     lines += [f"{k} = {float(v)!r}" for k, v in settings.items()]
@@ -240,7 +287,17 @@ def settings_toml(settings):
 def figure(path, before, after, stats):
     """``calibration.png``: the envelope ellipse and the angle error before and after;
     ``before``/``after``: ``(registers, trace, pole_pairs)``, ``stats``: their
-    :func:`angle_error_stats`."""
+    :func:`angle_error_stats`.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The PNG file.
+    before, after : tuple
+        ``(registers, trace, pole_pairs)`` of the runs without and with the compensation.
+    stats : tuple of dict
+        The :func:`angle_error_stats` of ``before`` and ``after``.
+    """
 
     fig = new_figure(figsize=(11, 5))
     ax = fig.subplots(1, 2)

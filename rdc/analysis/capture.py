@@ -15,7 +15,17 @@ from rdc.config import CAL_SETTLE_S
 def run_capture(cap, sc, compiled):
     """Run the firmware over a capture; ``(trace, regs)``: SI trace columns as
     ``rdc-emu run`` writes them (those without meaning open loop are 0, ``theta``/``omega``
-    NaN without a reference angle) and every register after every ISR."""
+    NaN without a reference angle) and every register after every ISR.
+
+    Parameters
+    ----------
+    cap : dict
+        The capture's columns (:func:`rdc.analysis.capture_io.read_capture`).
+    sc : dict
+        The resolved scenario (resolver, ADC and firmware settings).
+    compiled : firmware_model.params.Compiled
+        The compiled firmware.
+    """
     adc_sin, adc_cos, t_first, theta = firmware_inputs(cap, sc, compiled)
     n = t_first.size
     regs, _ = run_firmware(compiled, adc_sin, adc_cos, np.zeros(n), np.zeros(n))
@@ -24,7 +34,19 @@ def run_capture(cap, sc, compiled):
 
 def trace_from_registers(regs, compiled, t, theta):
     """SI trace columns from a register trace (as the closed loop records them: ``p_est`` is
-    the unwrapped mechanical estimate before each ISR, at its first sample instant)."""
+    the unwrapped mechanical estimate before each ISR, at its first sample instant).
+
+    Parameters
+    ----------
+    regs : ndarray
+        The register trace, one record per ISR.
+    compiled : firmware_model.params.Compiled
+        The compiled firmware (its scales).
+    t : ndarray of float
+        The first sample instant of each ISR [s].
+    theta : ndarray of float
+        The reference angle there [rad, mechanical] (NaN without one).
+    """
     sc = compiled.scales
     n = regs.size
     pm = regs["p_mech"].astype(np.int64)
@@ -52,6 +74,12 @@ def trace_from_registers(regs, compiled, t, theta):
 
 def settle_s(trace):
     """The start of a capture left out of the statistics: the tracking loop's start-up
-    (``CAL_SETTLE_S``), at most a quarter of the capture."""
+    (``CAL_SETTLE_S``), at most a quarter of the capture.
+
+    Parameters
+    ----------
+    trace : dict of ndarray
+        The capture run's trace (``t`` [s]).
+    """
     t = np.asarray(trace["t"])
     return min(CAL_SETTLE_S, 0.25 * (t[-1] - t[0])) if t.size else 0.0

@@ -37,7 +37,15 @@ WAV_CHANNELS = ("sin", "cos", "excitation", "angle")
 
 
 def bad_capture(path, reason):
-    """The ScenarioError of a capture file ``path`` that is not valid, for ``reason``."""
+    """The ScenarioError of a capture file ``path`` that is not valid, for ``reason``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The capture file.
+    reason : str
+        What is wrong with it.
+    """
     return ScenarioError("capture", str(path), "a valid capture", reason)
 
 
@@ -51,12 +59,24 @@ class Capture(dict):
 
 
 def capture_path(cap):
-    """The file a capture came from (``"capture"`` if it has none), for messages."""
+    """The file a capture came from (``"capture"`` if it has none), for messages.
+
+    Parameters
+    ----------
+    cap : dict
+        A capture (:func:`read_capture`).
+    """
     return getattr(cap, "path", "capture")
 
 
 def parse_map(text):
-    """``"sin=A,cos=B"`` -> ``{"sin": "A", "cos": "B"}`` (capture column -> file name)."""
+    """``"sin=A,cos=B"`` -> ``{"sin": "A", "cos": "B"}`` (capture column -> file name).
+
+    Parameters
+    ----------
+    text : str
+        The ``--map`` text: comma-separated ``capture column=file column`` pairs.
+    """
     out = {}
     for item in filter(None, (text or "").split(",")):
         name, sep, col = item.partition("=")
@@ -116,7 +136,17 @@ def read_capture(path, mapping=None, scale=1.0):
     """The capture's columns as float64 arrays: ``t``, ``sin``, ``cos`` and, when present,
     ``excitation``, ``angle``.  ScenarioError ``capture`` naming the problem: unknown
     format, missing column, different lengths, NaN or infinite values, time not strictly
-    increasing, fewer than 2 samples."""
+    increasing, fewer than 2 samples.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A CSV, NPZ, MF4 or WAV capture file.
+    mapping : dict, optional
+        Capture column -> the file's column name (:func:`parse_map`).
+    scale : float > 0
+        Factor applied to the signals (a WAV's full scale [V]).
+    """
     mapping = dict(mapping or {})
     if not (isinstance(scale, int | float) and math.isfinite(scale) and scale > 0):
         raise ScenarioError("--scale", scale, "a finite number > 0 [V per unit]")
@@ -167,7 +197,17 @@ def read_capture(path, mapping=None, scale=1.0):
 
 def example_capture(n_isr=1600, rate_hz=1.0e6, speed_rpm=600.0):
     """A small synthetic capture (default scenario's resolver and carrier, constant speed):
-    the columns of :func:`read_capture`."""
+    the columns of :func:`read_capture`.
+
+    Parameters
+    ----------
+    n_isr : int >= 2
+        Length of the capture in ISR periods of the default scenario.
+    rate_hz : float > 0
+        Sample rate of the capture [Hz].
+    speed_rpm : float
+        Constant speed of the rotor [rpm].
+    """
     rs = FIELDS["resolver"]
     exc_v = rs["excitation_v"].default
     t = np.arange(int(n_isr / FIELDS["run"]["isr_hz"].default * rate_hz)) / rate_hz
@@ -185,7 +225,17 @@ def example_capture(n_isr=1600, rate_hz=1.0e6, speed_rpm=600.0):
 
 def write_capture(path, cap, wav_full_scale_v=8.0):
     """Write a capture as CSV, NPZ, MF4 or WAV (16-bit PCM; signals divided by
-    ``wav_full_scale_v``, the angle by pi; read it back with ``--scale wav_full_scale_v``)."""
+    ``wav_full_scale_v``, the angle by pi; read it back with ``--scale wav_full_scale_v``).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file; its suffix (``.csv``, ``.npz``, ``.mf4``, ``.wav``) picks the format.
+    cap : dict
+        The capture's columns (:func:`read_capture`).
+    wav_full_scale_v : float > 0
+        The signal level written as WAV full scale [V].
+    """
     ext = os.path.splitext(str(path))[1].lower()
     names = [c for c in COLUMNS if c in cap]
     if ext == ".csv":
@@ -213,13 +263,29 @@ def write_capture(path, cap, wav_full_scale_v=8.0):
 
 def refuse_input_inside(path, out_dir):
     """The output set replaces ``out_dir`` whole: an input file inside it would be deleted
-    (exit 2 before anything runs; ``rdc.io.output.refuse_inputs_inside``, the one rule)."""
+    (exit 2 before anything runs; ``rdc.io.output.refuse_inputs_inside``, the one rule).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The input (capture) file.
+    out_dir : str or os.PathLike
+        The output directory.
+    """
     refuse_inputs_inside(out_dir, [path])
 
 
 def write_examples(out_dir, force=False):
     """``rdc-emu capture --write-example DIR``: ``example.csv``, ``example.npz`` and
-    ``example.wav`` (read with ``--scale 8``) of :func:`example_capture`."""
+    ``example.wav`` (read with ``--scale 8``) of :func:`example_capture`.
+
+    Parameters
+    ----------
+    out_dir : str or os.PathLike
+        The directory the example files go into.
+    force : bool
+        Replace existing files.
+    """
     check_out_dir(out_dir, force)
     cap = example_capture()
     with output_dir(out_dir, "capture-examples", force) as tmp:

@@ -26,21 +26,45 @@ from rdc.sim.adc import adc_code
 
 
 def sample_offsets(cfg):
-    """The N sample instants within the ISR period [s] (``params.sample_offset``)."""
+    """The N sample instants within the ISR period [s] (``params.sample_offset``).
+
+    Parameters
+    ----------
+    cfg : firmware_model.params.FirmwareConfig
+        The firmware's configuration.
+    """
     T = 1.0 / cfg.isr_hz
     n = cfg.samples_per_isr
     return np.array([sample_offset(cfg.sample_time_us * 1e-6, j, n, T) for j in range(n)])
 
 
 def sample_instants(cfg, n_isr, t_origin=0.0):
-    """The firmware's sample instants [s], shape (n_isr, N): ``t_origin + k T + t_j``."""
+    """The firmware's sample instants [s], shape (n_isr, N): ``t_origin + k T + t_j``.
+
+    Parameters
+    ----------
+    cfg : firmware_model.params.FirmwareConfig
+        The firmware's configuration.
+    n_isr : int >= 1
+        Number of ISRs.
+    t_origin : float
+        Start of the first ISR period [s].
+    """
     T = 1.0 / cfg.isr_hz
     k = np.arange(n_isr, dtype=float)[:, None]
     return t_origin + k * T + sample_offsets(cfg)[None, :]
 
 
 def carrier_origin(cap, cfg):
-    """``t_origin`` (module docstring) for the capture ``cap``."""
+    """``t_origin`` (module docstring) for the capture ``cap``.
+
+    Parameters
+    ----------
+    cap : dict
+        The capture's columns.
+    cfg : firmware_model.params.FirmwareConfig
+        The firmware's configuration.
+    """
     t = cap["t"]
     period = round(cfg.isr_hz / cfg.excitation_hz) / cfg.isr_hz
     offs = sample_offsets(cfg)
@@ -97,7 +121,19 @@ def _codes(v, bits, full_scale_v):
 
 def interpolate(t, y, ti, tol=0.0):
     """Linear interpolation of ``y(t)`` at ``ti`` (inside ``[t[0], t[-1]]``); an instant
-    within ``tol`` of a capture time gives that sample exactly."""
+    within ``tol`` of a capture time gives that sample exactly.
+
+    Parameters
+    ----------
+    t : ndarray of float
+        The capture's times [s], strictly increasing.
+    y : ndarray of float
+        The capture's values at ``t``.
+    ti : ndarray of float
+        The instants wanted [s].
+    tol : float >= 0
+        Snap distance to a capture time [s].
+    """
     idx = np.clip(np.searchsorted(t, ti, side="right") - 1, 0, t.size - 2)
     t0, t1 = t[idx], t[idx + 1]
     y0, y1 = y[idx], y[idx + 1]
@@ -110,7 +146,17 @@ def interpolate(t, y, ti, tol=0.0):
 def firmware_inputs(cap, sc, compiled):
     """The firmware's ADC codes from a capture: ``(adc_sin, adc_cos, t_first, theta)`` with
     codes of shape (n_isr, N), the first sample instant of each ISR [s] and the reference
-    angle there [rad, mechanical] (NaN without an angle column)."""
+    angle there [rad, mechanical] (NaN without an angle column).
+
+    Parameters
+    ----------
+    cap : dict
+        The capture's columns.
+    sc : dict
+        The resolved scenario (ADC settings).
+    compiled : firmware_model.params.Compiled
+        The compiled firmware.
+    """
     cfg = compiled.config
     t = cap["t"]
     t_origin = carrier_origin(cap, cfg)

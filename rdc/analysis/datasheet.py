@@ -91,7 +91,17 @@ DEFAULT_PLAN = Plan()
 
 
 def measure(base, plan=DEFAULT_PLAN, processes=None):
-    """Every figure of a converter scenario (:func:`converter_scenario`); a :class:`Sheet`."""
+    """Every figure of a converter scenario (:func:`converter_scenario`); a :class:`Sheet`.
+
+    Parameters
+    ----------
+    base : dict
+        The converter scenario (:func:`converter_scenario`).
+    plan : rdc.analysis.ds_common.Plan
+        The measurement plan (lengths, seeds, tolerances).
+    processes : int, optional
+        Worker processes (default: one per core).
+    """
     loop = loop_of(base)
     jobs = rate_jobs(base, loop, plan)
     for make, _, _ in _MEASUREMENTS:
@@ -115,7 +125,15 @@ def matched_scenario(base, bits):
     """``base`` with the traditional RDC tuned to the AD2S1210's loop at ``bits``: ``K_I = Ka``
     and ``K_P = Ka t1`` make ``(K_P s + K_I) / s^2 = Ka (1 + s t1) / s^2``; the lag pole
     ``1 / t2`` has no counterpart in a PI + integrator (and the observer's K_IIRD would make
-    it type III, another shape)."""
+    it type III, another shape).
+
+    Parameters
+    ----------
+    base : dict
+        The converter scenario.
+    bits : {10, 12, 14, 16}
+        The AD2S1210's resolution setting [bit].
+    """
     t1, _, ka = TABLE_29[bits]
     try:
         return scn.derive(base, {"firmware": dict(rdc="traditional", kp=ka * t1, ki=ka, kii=None)})

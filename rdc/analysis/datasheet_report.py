@@ -36,7 +36,21 @@ def _title(base):
 def build_datasheet(sc, compare=None, match=None, plan=ds.DEFAULT_PLAN, processes=None):
     """The datasheet of scenario ``sc``: ``(json object, sheets)``; ``sheets`` maps a
     column name to its :class:`rdc.analysis.datasheet.Sheet` (for the figures).  ``match`` implies
-    ``compare`` of the same part."""
+    ``compare`` of the same part.
+
+    Parameters
+    ----------
+    sc : dict
+        The resolved scenario.
+    compare : str, optional
+        A part to put beside it (``"ad2s1210"``).
+    match : str, optional
+        A part whose loop the traditional RDC is tuned to (``"ad2s1210"``).
+    plan : rdc.analysis.ds_common.Plan
+        The measurement plan.
+    processes : int, optional
+        Worker processes (default: one per core).
+    """
     _part("--compare", compare)
     _part("--match", match)
     base = ds_common.converter_scenario(sc)
@@ -83,7 +97,13 @@ def build_datasheet(sc, compare=None, match=None, plan=ds.DEFAULT_PLAN, processe
 
 
 def fmt(v):
-    """A figure's value for the table: 4 significant digits, dicts as ``a / b``."""
+    """A figure's value for the table: 4 significant digits, dicts as ``a / b``.
+
+    Parameters
+    ----------
+    v : float, dict or None
+        The figure's value.
+    """
     if v is None:
         return "n/a"
     if isinstance(v, dict):
@@ -110,7 +130,13 @@ def _compare_cell(e):
 
 
 def columns(obj):
-    """(header, figures, cell formatter) per column of the table."""
+    """(header, figures, cell formatter) per column of the table.
+
+    Parameters
+    ----------
+    obj : dict
+        The datasheet's JSON object (:func:`build_datasheet`).
+    """
     cols = [("this firmware", obj["figures"], lambda e: fmt(e["value"]))]
     for part, m in obj.get("match", {}).items():
         cols.append(
@@ -123,7 +149,13 @@ def columns(obj):
 
 
 def table(obj):
-    """The specifications table (markdown): one row per figure, a note number per row."""
+    """The specifications table (markdown): one row per figure, a note number per row.
+
+    Parameters
+    ----------
+    obj : dict
+        The datasheet's JSON object (:func:`build_datasheet`).
+    """
     cols = columns(obj)
     head = "| Parameter | " + " | ".join(c[0] for c in cols) + " | Unit | Note |"
     lines = [head, "|---|" + "---|" * len(cols) + "---|---|"]

@@ -14,7 +14,13 @@ from rdc.sim.driver import build
 
 
 def resolution(base):
-    """Bits of the angle output and the velocity register's LSB (register formats)."""
+    """Bits of the angle output and the velocity register's LSB (register formats).
+
+    Parameters
+    ----------
+    base : dict
+        The converter scenario.
+    """
     fields = {f[0]: f for f in STATE_FIELDS}
     bits = np.dtype(fields["p_mech"][1]).itemsize * 8
     frac = 16  # the vel format: Q16 angle LSB per ISR (registers.py)
@@ -59,7 +65,17 @@ def accuracy_jobs(base, loop, plan):
 
 
 def accuracy_error(r, loop, turn_s):
-    """Electrical angle and the output's error ``P_RD - theta`` [rad] over the last turn."""
+    """Electrical angle and the output's error ``P_RD - theta`` [rad] over the last turn.
+
+    Parameters
+    ----------
+    r : rdc.sim.driver.Result
+        The constant-speed run.
+    loop : rdc.analysis.ds_common.Loop
+        The converter's loop.
+    turn_s : float > 0
+        Duration of one turn [s].
+    """
     m = r["t"] >= r["t"][-1] - turn_s
     th_e = loop.angle(r)[m]
     return th_e, wrap(loop.pole_pairs * r["p_est"][m] - th_e)
@@ -67,7 +83,15 @@ def accuracy_error(r, loop, turn_s):
 
 def harmonics(theta_e, err):
     """Amplitudes [rad] of the 1st and 2nd electrical harmonics of ``err`` [rad] at the
-    electrical angles ``theta_e`` [rad]: :func:`rdc.analysis.signals.error_harmonics`."""
+    electrical angles ``theta_e`` [rad]: :func:`rdc.analysis.signals.error_harmonics`.
+
+    Parameters
+    ----------
+    theta_e : ndarray of float
+        Electrical angles [rad].
+    err : ndarray of float
+        The angle error there [rad].
+    """
     return error_harmonics(theta_e, err, (1, 2))
 
 
@@ -76,7 +100,13 @@ _NOT_ERRORS = ("pole_pairs", "excitation_hz", "excitation_v", "ratio", "noise_v_
 
 def resolver_errors(base):
     """The scenario's resolver non-idealities: every other [resolver] key not at its default
-    (``"none (ideal)"`` if there are none)."""
+    (``"none (ideal)"`` if there are none).
+
+    Parameters
+    ----------
+    base : dict
+        The converter scenario.
+    """
     rs = base["resolver"]
     got = [
         f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}"

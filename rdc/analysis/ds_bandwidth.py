@@ -10,7 +10,13 @@ from rdc.analysis.ds_common import conditions, entry
 
 
 def analytic_bandwidth(loop):
-    """-3 dB frequency [Hz] and peaking [dB] of the implemented loop (quantised gains)."""
+    """-3 dB frequency [Hz] and peaking [dB] of the implemented loop (quantised gains).
+
+    Parameters
+    ----------
+    loop : rdc.analysis.ds_common.Loop
+        The converter's loop (quantised gains).
+    """
     f = np.geomspace(0.1, 0.499 * loop.isr_hz, 8000)
     h = tracking_response(f, loop.kp, loop.ki, loop.kii, loop.isr_hz)
     return mg.minus_3db_hz(f, h), float(np.max(mg.db(h)))

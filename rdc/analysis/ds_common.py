@@ -52,6 +52,11 @@ def converter_scenario(sc):
     Refused (ScenarioError, exit 2) when set: what the datasheet would ignore (the run's
     length and recording, ``[motion]``, ``[command]``, ``[disturbance]``), a wiring fault
     and a firmware pole-pair count other than the resolver's.
+
+    Parameters
+    ----------
+    sc : dict
+        The resolved scenario.
     """
     why = "it sets each measurement's length, recording and motion itself"
     refuse_ignored(sc, _IGNORED_RUN, "datasheet", why)
@@ -98,7 +103,13 @@ class Loop:
     def angle(self, r):
         """The true electrical angle at the converter's measurement instant for each ISR of
         run ``r`` (the trace holds the motion at the first ADC sample): ``theta + omega tau
-        + alpha tau^2 / 2``, exact for the prescribed motions between their corners."""
+        + alpha tau^2 / 2``, exact for the prescribed motions between their corners.
+
+        Parameters
+        ----------
+        r : rdc.sim.driver.Result
+            A run of a prescribed motion.
+        """
         tau = self.sample_delay_s
         return self.pole_pairs * (r["theta"] + r["omega"] * tau + 0.5 * r["alpha"] * tau * tau)
 
@@ -113,7 +124,15 @@ class Loop:
 
     def step(self, n, size=1.0):
         """Closed-form response ``P_RD[k]`` of the implemented loop to a step of ``size`` at
-        k = 0 (``H(z)`` of ``params.tracking_loop``, quantised gains; ``P_RD[0] = 0``)."""
+        k = 0 (``H(z)`` of ``params.tracking_loop``, quantised gains; ``P_RD[0] = 0``).
+
+        Parameters
+        ----------
+        n : int >= 1
+            Number of ISRs.
+        size : float
+            Step height [rad, electrical].
+        """
         return size * lfilter(*self._z(), np.ones(n))
 
     def impulse_l1(self):
@@ -135,7 +154,15 @@ class Loop:
 def sample_delay_s(base, compiled):
     """When the converter measures, after the first ADC sample of an ISR [s]: one sample, at
     it; several (synchronous correlation), at their centroid weighted by the square of the
-    demodulation reference (the correlation weights each sample by the carrier)."""
+    demodulation reference (the correlation weights each sample by the carrier).
+
+    Parameters
+    ----------
+    base : dict
+        The converter scenario.
+    compiled : firmware_model.params.Compiled
+        Its compiled firmware (sample instants, demodulation reference).
+    """
     n = base["adc"]["samples_per_isr"]
     if n == 1:
         return 0.0
@@ -147,7 +174,13 @@ def sample_delay_s(base, compiled):
 
 
 def loop_of(base):
-    """The :class:`Loop` of a converter scenario (its quantised gains)."""
+    """The :class:`Loop` of a converter scenario (its quantised gains).
+
+    Parameters
+    ----------
+    base : dict
+        The converter scenario.
+    """
     c = build(base).compiled
     g = c.gains
     observer = base["firmware"]["rdc"] == "observer"
@@ -165,7 +198,19 @@ TRACE_KEYS = ("t", "theta", "omega", "alpha", "p_est", "v_est")
 
 def with_motion(base, motion, duration_s, seed=None):
     """``base`` with ``[motion]`` = ``motion`` (a dict of [motion] keys) for ``duration_s``,
-    validated as a scenario file would be."""
+    validated as a scenario file would be.
+
+    Parameters
+    ----------
+    base : dict
+        The converter scenario.
+    motion : dict
+        The ``[motion]`` keys.
+    duration_s : float > 0
+        Run length [s].
+    seed : int, optional
+        ``run.seed`` (default: the scenario's).
+    """
     run = {"duration_s": duration_s}
     if seed is not None:
         run["seed"] = seed
@@ -176,7 +221,23 @@ def with_motion(base, motion, duration_s, seed=None):
 
 def run_motion(base, motion, duration_s, seed=None, trace=True, regs=()):
     """Simulate ``base`` under ``motion``; the trace columns TRACE_KEYS (``trace``), the
-    registers named in ``regs`` (every ISR) and the final fault flags and clamp counts."""
+    registers named in ``regs`` (every ISR) and the final fault flags and clamp counts.
+
+    Parameters
+    ----------
+    base : dict
+        The converter scenario.
+    motion : dict
+        The ``[motion]`` keys.
+    duration_s : float > 0
+        Run length [s].
+    seed : int, optional
+        ``run.seed`` (default: the scenario's).
+    trace : bool
+        Return the trace columns.
+    regs : iterable of str
+        Register names recorded at every ISR.
+    """
     r = simulate(build(with_motion(base, motion, duration_s, seed)), record_regs=bool(regs))
     st = r.fw_state
     out = {k: int(st[k]) for k in ("faults", "sat_vel", "sat_acc")}
@@ -197,7 +258,15 @@ def _job(key, what, args):
 
 
 def run_batch(jobs, processes=None):
-    """``{key: result}`` of jobs ``(key, "motion" | "dwell", args)`` on the cores."""
+    """``{key: result}`` of jobs ``(key, "motion" | "dwell", args)`` on the cores.
+
+    Parameters
+    ----------
+    jobs : list of tuple
+        ``(key, "motion" | "dwell", args)``.
+    processes : int, optional
+        Worker processes (default: one per core).
+    """
     out = {}
 
     def done(job, result):
@@ -209,7 +278,15 @@ def run_batch(jobs, processes=None):
 
 def seeds_of(base, plan):
     """The seeds of a noise-dependent figure: ``plan.seeds`` from the scenario's, or just the
-    scenario's when it has no noise (the runs would be identical)."""
+    scenario's when it has no noise (the runs would be identical).
+
+    Parameters
+    ----------
+    base : dict
+        The converter scenario.
+    plan : Plan
+        The measurement plan (``plan.seeds``).
+    """
     s0 = base["run"]["seed"]
     n = plan.seeds if base["resolver"]["noise_v_rms"] > 0 else 1
     return [(s0 + i) % 2**63 for i in range(n)]
@@ -235,7 +312,13 @@ def conditions(base, runs, extra=""):
 
 
 def instant_note(loop):
-    """Where the reference angle is taken, when not at the single ADC sample."""
+    """Where the reference angle is taken, when not at the single ADC sample.
+
+    Parameters
+    ----------
+    loop : Loop
+        The converter's loop.
+    """
     if loop.sample_delay_s == 0.0:
         return ""
     return (

@@ -13,7 +13,17 @@ from rdc.config import ARCMIN_PER_RAD, LAG_LIMIT_DEG, MIN_WINDOW_S, SPEED_MARGIN
 
 def closed_form_lag(loop, a_e, n):
     """Lag ``theta - P_RD`` [rad] of the implemented loop over ``n`` ISRs after an
-    acceleration step ``a_e`` from rest (closed form: ``H(z)`` on the sampled ramp)."""
+    acceleration step ``a_e`` from rest (closed form: ``H(z)`` on the sampled ramp).
+
+    Parameters
+    ----------
+    loop : rdc.analysis.ds_common.Loop
+        The converter's loop.
+    a_e : float
+        Electrical acceleration [rad/s^2].
+    n : int >= 1
+        Number of ISRs.
+    """
     t = np.arange(n) / loop.isr_hz
     theta = 0.5 * a_e * t * t
     return theta - lfilter(*loop._z(), theta)
@@ -21,7 +31,13 @@ def closed_form_lag(loop, a_e, n):
 
 def ramp_acceleration(loop):
     """The electrical acceleration [rad/s^2] whose lag peaks at ``loop.lag_rad`` (closed
-    form; for a well-damped type-II loop that is the steady lag, ``a = K_I lag``)."""
+    form; for a well-damped type-II loop that is the steady lag, ``a = K_I lag``).
+
+    Parameters
+    ----------
+    loop : rdc.analysis.ds_common.Loop
+        The converter's loop.
+    """
     n = int(2 * loop.settle_s * loop.isr_hz) + 16
     return loop.lag_rad / float(np.max(closed_form_lag(loop, 1.0, n)))
 
@@ -29,7 +45,15 @@ def ramp_acceleration(loop):
 def ramp_plan(loop, plan):
     """(electrical acceleration [rad/s^2], duration [s]) of the Ka ramp: settling, then the
     averaging window; window and acceleration cut where the speed would come near the
-    velocity limit (SPEED_MARGIN of it)."""
+    velocity limit (SPEED_MARGIN of it).
+
+    Parameters
+    ----------
+    loop : rdc.analysis.ds_common.Loop
+        The converter's loop.
+    plan : rdc.analysis.ds_common.Plan
+        The measurement plan.
+    """
     a_e = ramp_acceleration(loop)
     window = plan.window_s
     v_max = SPEED_MARGIN * loop.vel_limit_rps * 2 * math.pi
@@ -41,7 +65,17 @@ def ramp_plan(loop, plan):
 
 def ramp_motion(loop, a_e, top_rps=None):
     """A ramp from rest at electrical acceleration ``a_e`` from STEP_START_S (to ``top_rps``
-    electrical, held, or without end)."""
+    electrical, held, or without end).
+
+    Parameters
+    ----------
+    loop : rdc.analysis.ds_common.Loop
+        The converter's loop.
+    a_e : float
+        Electrical acceleration [rad/s^2].
+    top_rps : float, optional
+        Electrical speed the ramp ends at [rev/s] (default: no end).
+    """
     m = {
         "kind": "ramp",
         "speed_rpm": 0.0,
@@ -78,7 +112,15 @@ def ka_jobs(base, loop, plan):
 
 def measurement_error(r, loop):
     """Largest error of the firmware's measured angle P_RES against the true electrical
-    angle over a run [rad] (ADC quantisation, angle method, resolver errors, noise)."""
+    angle over a run [rad] (ADC quantisation, angle method, resolver errors, noise).
+
+    Parameters
+    ----------
+    r : rdc.sim.driver.Result
+        A run with the ``pres`` register recorded.
+    loop : rdc.analysis.ds_common.Loop
+        The converter's loop.
+    """
     pres = r["pres"].astype(np.float64) * (2 * math.pi / 2**32)
     return float(np.max(np.abs(wrap(pres - loop.angle(r)))))
 

@@ -12,7 +12,19 @@ from rdc.sim.pool import cores
 
 def rate_trial(base, loop, plan, rps):
     """The job of one trial: ramp to ``rps`` (electrical) at :func:`ramp_acceleration`,
-    hold ``plan.hold_s``."""
+    hold ``plan.hold_s``.
+
+    Parameters
+    ----------
+    base : dict
+        The converter scenario.
+    loop : rdc.analysis.ds_common.Loop
+        The converter's loop.
+    plan : rdc.analysis.ds_common.Plan
+        The measurement plan (``plan.hold_s``).
+    rps : float > 0
+        Electrical speed of the trial [rev/s].
+    """
     a_e = ramp_acceleration(loop)
     dur = STEP_START_S + rps * 2 * math.pi / a_e + loop.settle_s + plan.hold_s
     return (("rate", rps), "motion", (base, ramp_motion(loop, a_e, rps), dur, None, False))
@@ -41,7 +53,21 @@ def rate_jobs(base, loop, plan):
 def bisect_rate(base, loop, plan, first, processes=None):
     """Bisect (n-section, one trial per core and round) the highest speed whose trial ends
     with no fault flag; ``first``: the trial at the aliasing limit isr_hz / 2.  Returns
-    (highest passing rps, the lowest failing trial's rps and result, trials)."""
+    (highest passing rps, the lowest failing trial's rps and result, trials).
+
+    Parameters
+    ----------
+    base : dict
+        The converter scenario.
+    loop : rdc.analysis.ds_common.Loop
+        The converter's loop.
+    plan : rdc.analysis.ds_common.Plan
+        The measurement plan (``plan.rate_tol``).
+    first : dict
+        The result of the trial at isr_hz / 2.
+    processes : int, optional
+        Worker processes (default: one per core).
+    """
     trials = {loop.isr_hz / 2: first}
     lo, hi = 0.0, loop.isr_hz / 2
     if first["faults"] == 0:

@@ -18,13 +18,27 @@ from rdc.config import (
 
 
 def step_start_s(loop):
-    """The step comes after the loop has settled on the angle at rest."""
+    """The step comes after the loop has settled on the angle at rest.
+
+    Parameters
+    ----------
+    loop : rdc.analysis.ds_common.Loop
+        The converter's loop.
+    """
     return max(STEP_START_S, loop.settle_s)
 
 
 def step_duration(loop, step_deg):
     """Run length for a step: 3x the closed-form 1-LSB settling of the step, at least
-    3 settling times of the slowest pole and 30 ms."""
+    3 settling times of the slowest pole and 30 ms.
+
+    Parameters
+    ----------
+    loop : rdc.analysis.ds_common.Loop
+        The converter's loop.
+    step_deg : float > 0
+        Step height [deg].
+    """
     n = int(loop.settle_s * loop.isr_hz * 6) + 64
     y = loop.step(n, math.radians(step_deg))
     cf = _settle_index(y, y[-1], LSB16_RAD) / loop.isr_hz
@@ -68,7 +82,19 @@ def settle_times(t, y, start_s, bands):
     """Settling times [s] of ``y`` after a step at ``start_s`` (counted from the first sample
     at or after it) into each of ``bands`` around the settled value (the mean of the last
     10 %); None for a band the last 10 % itself leaves (noise larger than the band).
-    Returns (times, settled value, index of the first sample of the step)."""
+    Returns (times, settled value, index of the first sample of the step).
+
+    Parameters
+    ----------
+    t : ndarray of float
+        Times [s].
+    y : ndarray of float
+        The response at ``t``.
+    start_s : float
+        Instant of the step [s].
+    bands : sequence of float > 0
+        Half-widths of the settling bands (the unit of ``y``).
+    """
     k0 = int(np.searchsorted(t, start_s))
     tail = y[-max(1, y.size // 10) :]
     y_f = float(np.mean(tail))
@@ -94,7 +120,19 @@ def _ms(x):
 
 def settling_figures(base, loop, plan, res):
     """``settling_179_ms`` and ``settling_1deg_ms`` (each {"1_lsb16", "0.1_deg"} [ms]),
-    with the closed-form times of the implemented loop; and the curves."""
+    with the closed-form times of the implemented loop; and the curves.
+
+    Parameters
+    ----------
+    base : dict
+        The converter scenario.
+    loop : rdc.analysis.ds_common.Loop
+        The converter's loop.
+    plan : rdc.analysis.ds_common.Plan
+        The measurement plan.
+    res : dict
+        The batch's results by job key (:func:`rdc.analysis.ds_common.run_batch`).
+    """
     figs, curves = {}, {}
     t0 = step_start_s(loop)
     for deg, key in ((LARGE_STEP_DEG, "settling_179_ms"), (SMALL_STEP_DEG, "settling_1deg_ms")):

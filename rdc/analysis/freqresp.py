@@ -169,6 +169,8 @@ def measure(
         [Nm] (stiffness); defaults in DEFAULT_AMPLITUDE.
     settle_s : float >= 0
         Minimum settling time before the fit window [s].
+    progress : callable, optional
+        ``progress(done, total)``, called as frequencies are measured.
     check : bool
         Measure every point again at half the excitation and report ``rel_err``
         (relative change of the response) and ``reliable`` (``rel_err <= RELIABLE``).

@@ -127,7 +127,13 @@ def _fig(out_dir, name):
 
 
 def claim_c1_c2(out_dir=None):
-    """C1 (traditional RDC = equation (1)) and C2 (default bandwidth gives -3 dB at 600 Hz)."""
+    """C1 (traditional RDC = equation (1)) and C2 (default bandwidth gives -3 dB at 600 Hz).
+
+    Parameters
+    ----------
+    out_dir : pathlib.Path, optional
+        Where the figures go (None: none written).
+    """
     sc = _sc("firmware.rdc=traditional", "motion.kind=sine")
     g = build(sc).compiled.gains
     f = np.geomspace(10.0, C1_UP_TO_HZ, 24)
@@ -195,7 +201,15 @@ def claim_c1_c2(out_dir=None):
 
 
 def claim_c3(out_dir=None, phase_margin=C3_PHASE_MARGIN_DEG):
-    """C3: at the same phase margin the observer allows a clearly higher crossover."""
+    """C3: at the same phase margin the observer allows a clearly higher crossover.
+
+    Parameters
+    ----------
+    out_dir : pathlib.Path, optional
+        Where the figures go (None: none written).
+    phase_margin : float in (0, 90)
+        The phase margin both loops are tuned to [deg].
+    """
     res = {}
     freqs = np.geomspace(20.0, 2500.0, 48)
     for mode in ("traditional", "observer"):
@@ -250,7 +264,13 @@ def _step(mode, *extra):
 
 
 def claim_c4(out_dir=None):
-    """C4: with the same (high) gains the traditional RDC rings, the observer does not."""
+    """C4: with the same (high) gains the traditional RDC rings, the observer does not.
+
+    Parameters
+    ----------
+    out_dir : pathlib.Path, optional
+        Where the figures go (None: none written).
+    """
     tt, mt = _step("traditional")
     to, mo = _step("observer")
     # Ringing: overshoot >= 25 % and at least 1.5 cycles; no ringing: overshoot <= 10 %
@@ -290,7 +310,13 @@ def claim_c4(out_dir=None):
 
 
 def claim_c5(out_dir=None):
-    """C5: (K_T/J)_est errors of 20 % have little effect; a 3x error degrades."""
+    """C5: (K_T/J)_est errors of 20 % have little effect; a 3x error degrades.
+
+    Parameters
+    ----------
+    out_dir : pathlib.Path, optional
+        Where the figures go (None: none written).
+    """
     kt_j = 0.5 / 2e-4
     base, _ = _step("observer", f"firmware.kt_over_j_est={kt_j}")
     devs, curves = {}, [("exact (K_T/J)_est", base["t"], base["omega"] * RPM_PER_RAD_S, "k-")]
@@ -323,7 +349,13 @@ def claim_c5(out_dir=None):
 
 
 def claim_c6(out_dir=None):
-    """C6: K_IIRD removes the tracking offset an imperfect feed-forward leaves."""
+    """C6: K_IIRD removes the tracking offset an imperfect feed-forward leaves.
+
+    Parameters
+    ----------
+    out_dir : pathlib.Path, optional
+        Where the figures go (None: none written).
+    """
     kt_j = 0.5 / 2e-4
     ff = f"firmware.kt_over_j_est={kt_j * 1.5}"
     m_kii, t_kii = _run(*SCENARIOS["ramp"], ff)
@@ -363,7 +395,13 @@ def claim_c6(out_dir=None):
 
 
 def claim_c7(out_dir=None):
-    """C7: T_DO follows T_D up to the observer bandwidth; decoupling stiffens."""
+    """C7: T_DO follows T_D up to the observer bandwidth; decoupling stiffens.
+
+    Parameters
+    ----------
+    out_dir : pathlib.Path, optional
+        Where the figures go (None: none written).
+    """
     sc = _sc()
     f = np.geomspace(10.0, 600.0, 16)
     r = fr.measure(sc, "stiffness", f)
@@ -432,7 +470,13 @@ def claim_c7(out_dir=None):
 
 
 def sensor_bodes(out_dir):
-    """RDC against observer: the velocity feedback in operation and the sensor paths."""
+    """RDC against observer: the velocity feedback in operation and the sensor paths.
+
+    Parameters
+    ----------
+    out_dir : pathlib.Path
+        Where the figures go.
+    """
     # Up to 400 Hz: above, the closed loop leaves too little speed for a clean fit
     # against the 12-bit angle noise.
     f = np.geomspace(10, 400, 18)

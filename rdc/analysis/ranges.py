@@ -25,18 +25,38 @@ MARGIN_BITS = (0, 16)
 
 
 def signed_bits(v):
-    """Bits of the smallest two's-complement word holding the integer ``v`` (0: 1)."""
+    """Bits of the smallest two's-complement word holding the integer ``v`` (0: 1).
+
+    Parameters
+    ----------
+    v : int
+        The value.
+    """
     v = int(v)
     return (v if v >= 0 else ~v).bit_length() + 1
 
 
 def range_bits(lo, hi):
-    """Signed bits holding every integer of ``[lo, hi]``."""
+    """Signed bits holding every integer of ``[lo, hi]``.
+
+    Parameters
+    ----------
+    lo, hi : int
+        The range's ends (``lo <= hi``).
+    """
     return max(signed_bits(lo), signed_bits(hi))
 
 
 def lsb_si(name, scales):
-    """``(factor, unit)``: one LSB of register ``name`` in SI (None: dimensionless)."""
+    """``(factor, unit)``: one LSB of register ``name`` in SI (None: dimensionless).
+
+    Parameters
+    ----------
+    name : str
+        A register name (``firmware_model.registers``).
+    scales : dict
+        The register LSB -> SI factors (``compiled.scales``).
+    """
     _, _, fmt, unit, _, _ = FIELDS[name]
     frac = FRAC_BITS.get(fmt)
     if unit == "cur":
@@ -58,7 +78,15 @@ def lsb_si(name, scales):
 
 
 def check_options(margin_bits, word_length):
-    """Refuse (exit 2) a margin or word length outside what the proposal supports."""
+    """Refuse (exit 2) a margin or word length outside what the proposal supports.
+
+    Parameters
+    ----------
+    margin_bits : int
+        Headroom bits the proposal adds.
+    word_length : int or None
+        Word length W of the proposal [bit] (None: standard containers only).
+    """
     lo, hi = MARGIN_BITS
     if not (isinstance(margin_bits, int) and lo <= margin_bits <= hi):
         raise ScenarioError("--margin-bits", margin_bits, f"an integer in {lo}..{hi} [bit]")
@@ -74,7 +102,21 @@ def proposal(name, lo, hi, margin_bits, word_length, lsb):
     register's LSB holding the range plus ``margin_bits``; with ``word_length`` W the
     shift ``s`` of the LSB (``detail["lsb_shift"]``: > 0 coarser, < 0 finer) such that
     ``[lo >> s, hi >> s]`` fits in ``W - margin_bits`` bits, its fraction length and the
-    resolution that costs.  Registers whose range the algorithm sets: not proposed."""
+    resolution that costs.  Registers whose range the algorithm sets: not proposed.
+
+    Parameters
+    ----------
+    name : str
+        The register name.
+    lo, hi : int
+        Its observed range [LSB].
+    margin_bits : int >= 0
+        Headroom bits added to the range.
+    word_length : int or None
+        Word length W [bit] (None: the smallest standard container).
+    lsb : tuple
+        ``(factor, unit)`` of one LSB (:func:`lsb_si`).
+    """
     kind = rg.SPECS[name][0]
     if kind != rg.VALUE:
         return f"({rg.KIND_NAMES[kind]}: set by the algorithm)", {"kind": rg.KIND_NAMES[kind]}
@@ -107,7 +149,19 @@ def proposal(name, lo, hi, margin_bits, word_length, lsb):
 def table(ranges, scales, margin_bits=1, word_length=None):
     """Rows (one dict a register) of the collected ``ranges`` (``rdc.sim.ranges.finish``
     data, or ``worst_case``), in register order.  ``scales``: the register LSB -> SI
-    factors (``compiled.scales``)."""
+    factors (``compiled.scales``).
+
+    Parameters
+    ----------
+    ranges : dict
+        The collected ranges (``rdc.sim.ranges.finish`` data or :func:`worst_case`).
+    scales : dict
+        The register LSB -> SI factors (``compiled.scales``).
+    margin_bits : int >= 0
+        Headroom bits of the proposals.
+    word_length : int, optional
+        Word length W of the proposals [bit].
+    """
     rows = []
     for name, d in ranges["registers"].items():
         _, typ, fmt, unit, declared, _ = FIELDS[name]
@@ -143,13 +197,29 @@ def table(ranges, scales, margin_bits=1, word_length=None):
 
 
 def telling(rows, n=8):
-    """The rows with the least headroom first (data-dependent registers only)."""
+    """The rows with the least headroom first (data-dependent registers only).
+
+    Parameters
+    ----------
+    rows : list of dict
+        The rows of :func:`table`.
+    n : int >= 1
+        How many.
+    """
     vals = [r for r in rows if rg.SPECS[r["register"]][0] == rg.VALUE and r["bits_used"]]
     return sorted(vals, key=lambda r: (r["headroom_bits"], r["register"]))[:n]
 
 
 def with_clamps(ranges, params):
-    """``ranges`` plus ``clamps``: each register's own clamp [LSB] under ``params``."""
+    """``ranges`` plus ``clamps``: each register's own clamp [LSB] under ``params``.
+
+    Parameters
+    ----------
+    ranges : dict
+        The collected ranges.
+    params : numpy record
+        The compiled firmware's parameter registers.
+    """
     out = dict(ranges)
     out["clamps"] = {name: rg.clamp_limits(name, params) for name in ranges["registers"]}
     return out
@@ -159,7 +229,13 @@ def worst_case(per_scenario):
     """The extremes over a sweep's scenarios: ``per_scenario``: ``[(index, ranges)]``.
     Each register's min and max over every scenario, with the scenario index and ISR that
     reached it first (lowest index on a tie), the saturations and wraps summed and the
-    histograms added (counts of ISRs over all scenarios)."""
+    histograms added (counts of ISRs over all scenarios).
+
+    Parameters
+    ----------
+    per_scenario : list of (int, dict)
+        ``(scenario index, ranges)`` of every scenario.
+    """
     regs = {}
     total = 0
     for idx, rs in per_scenario:
@@ -201,7 +277,15 @@ def against_float(result, scales):
     ``result``: a ``run.decimate = 1`` run with registers and inputs recorded.  Returns
     ``{name: {max_lsb, rms_lsb, max_isr}, "consequences": {...}}``: the angle estimate
     (``prd``) error [arcmin], the velocity estimate (``v_o``) error [rpm rms] and the
-    current command (``i_cmd``) error [A rms]."""
+    current command (``i_cmd``) error [A rms].
+
+    Parameters
+    ----------
+    result : rdc.sim.driver.Result
+        The fixed-point run.
+    scales : dict
+        The register LSB -> SI factors (``compiled.scales``).
+    """
     inp = result.extra["inputs"]
     fx = result.regs
     ref, _ = run_reference(
@@ -256,7 +340,16 @@ def budget(sc_of, simulate_metrics):
     row: ``angle_error_arcmin_rms`` (tracking error, second half of the run),
     ``velocity_noise_rpm_rms`` (v_est - omega) and each one's share: the fraction of the
     as-given figure that the ideal setting removes (None where the scenario does not
-    allow it: CORDIC iterations without the CORDIC)."""
+    allow it: CORDIC iterations without the CORDIC).
+
+    Parameters
+    ----------
+    sc_of : callable
+        ``sc_of(overrides)`` -> the resolved scenario with ``overrides``.
+    simulate_metrics : callable
+        ``simulate_metrics(sc, reference)`` -> its summary metrics (``reference``: the float
+        twin).
+    """
     arcmin = 180.0 / math.pi * 60.0
     base_sc = sc_of([])
 

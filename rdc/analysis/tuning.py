@@ -23,6 +23,17 @@ def tune_velocity_gain(sc, phase_margin_deg, freqs=None, progress=None):
     high-frequency points), and ``KVP = KVP0 / |L0(f_c)|``.  The result is then
     verified by a second measurement with the new gain.
 
+    Parameters
+    ----------
+    sc : dict
+        The resolved scenario (its ``firmware.velocity_kvp`` is KVP0).
+    phase_margin_deg : float in (0, 90)
+        The phase margin wanted [deg].
+    freqs : ndarray of float > 0, optional
+        The measured frequencies [Hz] (default: a log grid to near Nyquist).
+    progress : callable, optional
+        ``progress(done, total)``, called as frequencies are measured.
+
     Returns
     -------
     dict: ``kvp`` [A s/rad], ``crossover_hz`` (predicted), ``measured`` (crossover_hz,

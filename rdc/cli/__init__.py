@@ -26,7 +26,13 @@ __all__ = ["main"]
 
 def main(argv=None):
     """Run ``rdc-emu`` with the arguments ``argv`` (default ``sys.argv[1:]``); the exit
-    code.  An unparsable command line (or none) exits 2 with the usage (SystemExit)."""
+    code.  An unparsable command line (or none) exits 2 with the usage (SystemExit).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The command line without the program name (default ``sys.argv[1:]``).
+    """
     args = build_parser().parse_args(argv)
     try:
         with signals_raise():

@@ -6,13 +6,28 @@ import platform
 
 
 def add_parser(sub, parents):
+    """Add the ``bench`` command to the ``rdc-emu`` sub-command parsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-command parsers (``rdc.cli.parser.build_parser``).
+    parents : rdc.cli.options.Parents
+        The shared parent parsers (scenario, ``--set``/``--overlay``, ``--out``, ``--firmware-c``).
+    """
     p = sub.add_parser("bench", help="ISRs/s and real-time factor of the default scenario here")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=run)
 
 
 def run(args):
-    """Measure and print a table (or with ``--json`` a JSON object)."""
+    """Measure and print a table (or with ``--json`` a JSON object).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    """
     from rdc.analysis import bench
 
     rows = bench.measure()

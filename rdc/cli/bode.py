@@ -15,6 +15,15 @@ RESPONSE_HELP = (
 
 
 def add_parser(sub, parents):
+    """Add the ``bode`` command to the ``rdc-emu`` sub-command parsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-command parsers (``rdc.cli.parser.build_parser``).
+    parents : rdc.cli.options.Parents
+        The shared parent parsers (scenario, ``--set``/``--overlay``, ``--out``, ``--firmware-c``).
+    """
     p = sub.add_parser(
         "bode",
         help="measure a frequency response through the emulator",
@@ -48,7 +57,13 @@ def add_parser(sub, parents):
 
 def progress_bar(stream):
     """A ``progress(done, total)`` callback drawing ``rdc.progress.Progress`` (a bar of
-    measured frequencies) on ``stream``."""
+    measured frequencies) on ``stream``.
+
+    Parameters
+    ----------
+    stream : file-like
+        Where the bar is drawn (a terminal: redrawn in place).
+    """
     from rdc.progress import Progress
 
     state = {}
@@ -67,7 +82,17 @@ def progress_bar(stream):
 
 
 def fmt_or(v, spec=".4g", none="-"):
-    """``v`` formatted with ``spec``, or ``none`` when it is None."""
+    """``v`` formatted with ``spec``, or ``none`` when it is None.
+
+    Parameters
+    ----------
+    v : float or None
+        The value.
+    spec : str
+        A format specification.
+    none : str
+        The text for None.
+    """
     return none if v is None else format(v, spec)
 
 
@@ -110,7 +135,13 @@ def _check(args):
 
 
 def run(args):
-    """``rdc-emu bode [SCENARIO] --response R``: measure, write, print the margins."""
+    """``rdc-emu bode [SCENARIO] --response R``: measure, write, print the margins.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    """
     from rdc.analysis import freqresp as fr
     from rdc.analysis import margins as mg
     from rdc.analysis.bode import analytic_overlays

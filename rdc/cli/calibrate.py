@@ -6,6 +6,15 @@ import os
 
 
 def add_parser(sub, parents):
+    """Add the ``calibrate`` command to the ``rdc-emu`` sub-command parsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-command parsers (``rdc.cli.parser.build_parser``).
+    parents : rdc.cli.options.Parents
+        The shared parent parsers (scenario, ``--set``/``--overlay``, ``--out``, ``--firmware-c``).
+    """
     p = sub.add_parser(
         "calibrate",
         help="estimate the resolver compensation (envelope ellipse)",
@@ -50,7 +59,13 @@ def _check(args):
 
 
 def run(args):
-    """``rdc-emu calibrate [SCENARIO] --out DIR [--apply] [--capture FILE]``."""
+    """``rdc-emu calibrate [SCENARIO] --out DIR [--apply] [--capture FILE]``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    """
     import numpy as np  # imported when the command runs, not for --help
 
     from rdc import scenario as scn

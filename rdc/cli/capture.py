@@ -8,6 +8,15 @@ SCALE_HELP = "volts per unit of the capture's SIN, COS and excitation values (1)
 
 
 def add_parser(sub, parents):
+    """Add the ``capture`` command to the ``rdc-emu`` sub-command parsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-command parsers (``rdc.cli.parser.build_parser``).
+    parents : rdc.cli.options.Parents
+        The shared parent parsers (scenario, ``--set``/``--overlay``, ``--out``, ``--firmware-c``).
+    """
     p = sub.add_parser(
         "capture",
         help="run the firmware on a captured SIN/COS (CSV, NPZ, WAV)",
@@ -39,7 +48,13 @@ def _check(args):
 
 
 def run(args):
-    """``rdc-emu capture FILE [SCENARIO] --out DIR`` (or ``--write-example DIR``)."""
+    """``rdc-emu capture FILE [SCENARIO] --out DIR`` (or ``--write-example DIR``).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    """
     import numpy as np  # imported when the command runs, not for --help
 
     from firmware_model.registers import STATE_NAMES

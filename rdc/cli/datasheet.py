@@ -6,6 +6,15 @@ import os
 
 
 def add_parser(sub, parents):
+    """Add the ``datasheet`` command to the ``rdc-emu`` sub-command parsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-command parsers (``rdc.cli.parser.build_parser``).
+    parents : rdc.cli.options.Parents
+        The shared parent parsers (scenario, ``--set``/``--overlay``, ``--out``, ``--firmware-c``).
+    """
     p = sub.add_parser(
         "datasheet",
         help="measure the converter's data-sheet figures (accuracy, Ka, tracking "
@@ -36,7 +45,17 @@ def _check(args):
 def run(args, plan=None, processes=None):
     """``rdc-emu datasheet [SCENARIO] --out DIR [--compare PART] [--match PART]``;
     ``plan``, ``processes``: as :func:`rdc.analysis.datasheet.measure` (shorter runs for
-    tests; default the full plan on all cores)."""
+    tests; default the full plan on all cores).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    plan : rdc.analysis.ds_common.Plan, optional
+        The measurement plan (default: the full plan).
+    processes : int, optional
+        Worker processes (default: one per core).
+    """
     from rdc.analysis import datasheet as ds
     from rdc.analysis.datasheet_report import build_datasheet, markdown, table, write_figures
     from rdc.cli import options

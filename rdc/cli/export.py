@@ -10,7 +10,15 @@ _FORCE_HELP = "replace --out (and a VCD's .gtkw) if it exists"
 
 def add_parser(subparsers, parents):
     """Add the ``export`` command to the ``rdc-emu`` sub-command parsers (``rdc.cli.parser``;
-    it reads no scenario: ``parents`` unused)."""
+    it reads no scenario: ``parents`` unused).
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The sub-command parsers (``rdc.cli.parser.build_parser``).
+    parents : rdc.cli.options.Parents
+        The shared parent parsers.
+    """
     e = subparsers.add_parser(
         "export",
         help="write a run's trace.npz as MDF4, VCD (+ GTKWave .gtkw), CSV or Parquet",
@@ -31,7 +39,13 @@ def add_parser(subparsers, parents):
 
 
 def run(args):
-    """Run ``rdc-emu export``; the exit code."""
+    """Run ``rdc-emu export``; the exit code.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    """
     from rdc.io.export import export_run
 
     info = export_run(

@@ -27,13 +27,31 @@ SCENARIO_HELP = "scenario TOML file (default: built-in)"
 
 
 def add_settings(p):
-    """``--set`` and ``--overlay`` on parser ``p``."""
+    """``--set`` and ``--overlay`` on parser ``p``.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The parser.
+    """
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help=SET_HELP)
     p.add_argument("--overlay", action="append", default=[], metavar="FILE", help=OVERLAY_HELP)
 
 
 def add_out(p, default, help=None, force_help=FORCE_HELP):
-    """``--out`` (default directory ``default``) and ``--force`` on parser ``p``."""
+    """``--out`` (default directory ``default``) and ``--force`` on parser ``p``.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The parser.
+    default : str
+        The default output directory.
+    help : str, optional
+        The help of ``--out``.
+    force_help : str
+        The help of ``--force``.
+    """
     if help is None:
         help = f"output directory (default: {default})"
     p.add_argument("--out", default=default, metavar="DIR", help=help)
@@ -42,7 +60,13 @@ def add_out(p, default, help=None, force_help=FORCE_HELP):
 
 def add_firmware_c(p):
     """``--firmware-c``, ``--cflags``, ``--isr-timeout``: a C ISR (rdc_sil.h) instead of
-    the model."""
+    the model.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The parser.
+    """
     p.add_argument(
         "--firmware-c",
         nargs="+",
@@ -78,7 +102,17 @@ class Parents:
 
     @staticmethod
     def out(default, help=None, force_help=FORCE_HELP):
-        """A fresh parent with ``--out`` (default ``default``) and ``--force``."""
+        """A fresh parent with ``--out`` (default ``default``) and ``--force``.
+
+        Parameters
+        ----------
+        default : str
+            The default output directory.
+        help : str, optional
+            The help of ``--out``.
+        force_help : str
+            The help of ``--force``.
+        """
         p = _parent()
         add_out(p, default, help, force_help)
         return p
@@ -86,7 +120,13 @@ class Parents:
 
 def input_files(args):
     """The input files a command reads (scenarios, overlays, captures); a directory of
-    scenarios (``rdc-emu run DIR/``) stands for its ``*.toml`` files."""
+    scenarios (``rdc-emu run DIR/``) stands for its ``*.toml`` files.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    """
     given = []
     for name in ("scenario", "overlay", "file", "capture"):
         v = getattr(args, name, None)
@@ -102,7 +142,13 @@ def input_files(args):
 
 def overrides(args):
     """The scenario overrides of ``args``: the ``--overlay`` files' settings, then ``--set``
-    (later wins)."""
+    (later wins).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (``--overlay``, ``--set``).
+    """
     if not getattr(args, "overlay", None):
         return list(getattr(args, "set", []))
     from rdc.scenario import overlay_overrides
@@ -126,7 +172,13 @@ class Setup:
 
 
 def refuse_inputs_inside_out(args):
-    """Exit 2 if an input file lies inside ``--out`` (the output set would delete it)."""
+    """Exit 2 if an input file lies inside ``--out`` (the output set would delete it).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (``--out`` and the input files).
+    """
     out = getattr(args, "out", None)
     if out:
         from rdc.io.output import refuse_inputs_inside

@@ -13,6 +13,15 @@ NO_FIRMWARE_C = (
 
 
 def add_parser(sub, parents):
+    """Add the ``paper`` command to the ``rdc-emu`` sub-command parsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-command parsers (``rdc.cli.parser.build_parser``).
+    parents : rdc.cli.options.Parents
+        The shared parent parsers (scenario, ``--set``/``--overlay``, ``--out``, ``--firmware-c``).
+    """
     p = sub.add_parser(
         "paper",
         help="measure the paper's claims C1-C7; write a report",
@@ -24,7 +33,15 @@ def add_parser(sub, parents):
 
 def run(args, stream=sys.stderr):
     """``rdc-emu paper --out DIR``: every claim, the sensor-path figures and the report;
-    progress on ``stream`` (None: silent).  0 if every claim passed, else 1."""
+    progress on ``stream`` (None: silent).  0 if every claim passed, else 1.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    stream : file-like or None
+        Where the progress goes (None: silent).
+    """
     from rdc.analysis.paper import report_markdown, short
     from rdc.analysis.paper_claims import CLAIMS, sensor_bodes
     from rdc.cli import options

@@ -77,5 +77,11 @@ def build_parser():
 
 
 def parse_args(argv=None):
-    """``argv`` (default ``sys.argv[1:]``) parsed by :func:`build_parser`."""
+    """``argv`` (default ``sys.argv[1:]``) parsed by :func:`build_parser`.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The command line without the program name.
+    """
     return build_parser().parse_args(argv)

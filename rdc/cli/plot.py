@@ -7,6 +7,15 @@ AGGREGATIONS = ("mean", "max", "p95")
 
 
 def add_parser(sub, parents):
+    """Add the ``plot`` command to the ``rdc-emu`` sub-command parsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-command parsers (``rdc.cli.parser.build_parser``).
+    parents : rdc.cli.options.Parents
+        The shared parent parsers (scenario, ``--set``/``--overlay``, ``--out``, ``--firmware-c``).
+    """
     p = sub.add_parser("plot", help="plot a metric of a finished sweep (PNG)")
     p.add_argument("dir", metavar="DIR", help="a sweep's output directory")
     p.add_argument(
@@ -43,7 +52,13 @@ def add_parser(sub, parents):
 
 
 def run(args):
-    """``rdc-emu plot DIR --metric M [--x AXIS] [--y AXIS] [--where AXIS=VALUE ...]``."""
+    """``rdc-emu plot DIR --metric M [--x AXIS] [--y AXIS] [--where AXIS=VALUE ...]``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    """
     from rdc.errors import SweepError
     from rdc.exec.sweep_plot import plot_results
     from rdc.exec.sweep_store import read_results, sweep_from_dir

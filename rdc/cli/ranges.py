@@ -17,7 +17,15 @@ HELP = "fixed-point range of every register: min/max, headroom, bit histogram, p
 
 
 def add_parser(subparsers, parents):
-    """The ``ranges`` sub-command's arguments (``rdc.cli.parser``)."""
+    """The ``ranges`` sub-command's arguments (``rdc.cli.parser``).
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The sub-command parsers (``rdc.cli.parser.build_parser``).
+    parents : rdc.cli.options.Parents
+        The shared parent parsers.
+    """
     p = subparsers.add_parser(
         "ranges", help=HELP, parents=[parents.settings, parents.out("out/ranges")]
     )
@@ -60,7 +68,13 @@ def _is_sweep_dir(path):
 
 
 def sweep_ranges(path):
-    """``[(index, ranges)]`` of every scenario of the finished sweep in ``path``."""
+    """``[(index, ranges)]`` of every scenario of the finished sweep in ``path``.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The sweep's output directory.
+    """
     from rdc.exec.sweep_store import finished, sweep_from_dir  # imported on use (lazy command)
 
     d = Path(path)
@@ -85,7 +99,13 @@ def sweep_ranges(path):
 
 
 def run(args):
-    """The command; returns the exit code."""
+    """The command; returns the exit code.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    """
     # the command's modules (numba, matplotlib behind them) imported on use
     from rdc.analysis import ranges as ra
     from rdc.cli import options

@@ -4,6 +4,15 @@ import os
 
 
 def add_parser(sub, parents):
+    """Add the ``run`` command to the ``rdc-emu`` sub-command parsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-command parsers (``rdc.cli.parser.build_parser``).
+    parents : rdc.cli.options.Parents
+        The shared parent parsers (scenario, ``--set``/``--overlay``, ``--out``, ``--firmware-c``).
+    """
     p = sub.add_parser(
         "run",
         help="run a scenario (default: 200 rpm velocity step, observer)",
@@ -42,7 +51,13 @@ def _check_export(sc, export):
 def run(args):
     """``rdc-emu run [SCENARIO ...]``: one scenario into ``--out``, or several (files or
     directories of ``*.toml``) into ``--out/<stem>/`` plus ``summary.csv``; with
-    ``--firmware-c`` a C ISR (``rdc.sil``) instead of the model, one scenario only."""
+    ``--firmware-c`` a C ISR (``rdc.sil``) instead of the model, one scenario only.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    """
     from rdc.cli import options
     from rdc.errors import ScenarioError
     from rdc.io.output import output_dir
@@ -84,4 +99,3 @@ def run(args):
             export_into(tmp, args.export)
     print_table(summary, args.out)
     return 0
-

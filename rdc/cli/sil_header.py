@@ -3,6 +3,15 @@
 
 
 def add_parser(sub, parents):
+    """Add the ``sil-header`` command to the ``rdc-emu`` sub-command parsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-command parsers (``rdc.cli.parser.build_parser``).
+    parents : rdc.cli.options.Parents
+        The shared parent parsers (scenario, ``--set``/``--overlay``, ``--out``, ``--firmware-c``).
+    """
     p = sub.add_parser(
         "sil-header",
         help="write the C ISR ABI rdc_sil.h and example_isr.c",
@@ -14,7 +23,13 @@ def add_parser(sub, parents):
 
 def run(args):
     """``rdc-emu sil-header [SCENARIO] --out DIR``: rdc_sil.h and the scenario's
-    example_isr.c into DIR (the output rule of ``rdc.io.output``)."""
+    example_isr.c into DIR (the output rule of ``rdc.io.output``).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    """
     from rdc.cli import options
     from rdc.io.output import output_dir
     from rdc.sil.header import write_header

@@ -11,6 +11,15 @@ OUT_HELP = (
 
 
 def add_parser(sub, parents):
+    """Add the ``sweep`` command to the ``rdc-emu`` sub-command parsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-command parsers (``rdc.cli.parser.build_parser``).
+    parents : rdc.cli.options.Parents
+        The shared parent parsers (scenario, ``--set``/``--overlay``, ``--out``, ``--firmware-c``).
+    """
     p = sub.add_parser(
         "sweep",
         help="run a sweep file (grids x Monte Carlo) on all cores or a Dask cluster",
@@ -54,7 +63,13 @@ def _check(args):
 
 
 def run(args):
-    """``rdc-emu sweep SWEEP.toml --out DIR`` or ``rdc-emu sweep DIR --scenario INDEX``."""
+    """``rdc-emu sweep SWEEP.toml --out DIR`` or ``rdc-emu sweep DIR --scenario INDEX``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    """
     from rdc.cli import options
     from rdc.errors import SweepError
     from rdc.exec.sweep import print_scenario, run_sweep
@@ -99,7 +114,19 @@ def run(args):
 
 
 def print_table(table, sweep, out, wall):
-    """The finished sweep's metrics: min, mean, max and missing count per column."""
+    """The finished sweep's metrics: min, mean, max and missing count per column.
+
+    Parameters
+    ----------
+    table : pyarrow.Table or list of dict
+        The sweep's results.
+    sweep : rdc.exec.sweep_spec.Sweep
+        The sweep.
+    out : pathlib.Path
+        Its output directory.
+    wall : float >= 0
+        Wall time of the run [s].
+    """
     from rdc.exec.sweep_run import selected_columns
 
     cols = [c for c in selected_columns(sweep.metrics) if c != "faults"]

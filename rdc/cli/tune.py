@@ -12,6 +12,15 @@ NO_FIRMWARE_C = (
 
 
 def add_parser(sub, parents):
+    """Add the ``tune`` command to the ``rdc-emu`` sub-command parsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-command parsers (``rdc.cli.parser.build_parser``).
+    parents : rdc.cli.options.Parents
+        The shared parent parsers (scenario, ``--set``/``--overlay``, ``--out``, ``--firmware-c``).
+    """
     p = sub.add_parser(
         "tune",
         help="velocity gain for the highest crossover at a phase margin",
@@ -41,7 +50,13 @@ def _check(args):
 
 
 def run(args):
-    """``rdc-emu tune [SCENARIO] --phase-margin DEG``: tune, write, print the result."""
+    """``rdc-emu tune [SCENARIO] --phase-margin DEG``: tune, write, print the result.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    """
     from rdc.analysis import loop_models as lm
     from rdc.analysis import tuning
     from rdc.cli import options

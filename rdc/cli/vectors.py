@@ -11,6 +11,15 @@ NO_FIRMWARE_C = (
 
 
 def add_parser(sub, parents):
+    """Add the ``vectors`` command to the ``rdc-emu`` sub-command parsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-command parsers (``rdc.cli.parser.build_parser``).
+    parents : rdc.cli.options.Parents
+        The shared parent parsers (scenario, ``--set``/``--overlay``, ``--out``, ``--firmware-c``).
+    """
     p = sub.add_parser(
         "vectors",
         help="golden vectors: a closed-loop run's firmware inputs "
@@ -35,7 +44,13 @@ def run(args):
 
     Checked before simulating: ``--out`` (the output rule of ``rdc.io.output``), keys vectors
     would ignore (``run.decimate``, ``run.record``: refused unless default) and the memory
-    the run needs (``rdc.io.vectors.peak_bytes`` against ``MEMORY_LIMIT_BYTES``)."""
+    the run needs (``rdc.io.vectors.peak_bytes`` against ``MEMORY_LIMIT_BYTES``).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    """
     from firmware_model.registers import STATE_DTYPE
     from rdc.cli import options
     from rdc.errors import ScenarioError

@@ -35,7 +35,15 @@ def read_mdf_columns(path, mapping):
     unless mapped), every other channel's name with the value None (named in messages).
     ``mapping``: the ``--map`` (capture name -> channel).  ScenarioError ``capture`` for
     a file asammdf cannot read, a channel name in several groups, a channel sampled on
-    another time base than ``sin``."""
+    another time base than ``sin``.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The MDF4 file.
+    mapping : dict or None
+        Capture column -> channel name (``--map``).
+    """
     asammdf = _asammdf(path)
     try:
         mdf = asammdf.MDF(str(path))
@@ -74,7 +82,17 @@ def read_mdf_columns(path, mapping):
 
 def write_mdf_capture(path, cap, comment="rdc-emu capture"):
     """Write the capture columns ``cap`` (``t`` and the channels by name, float64) as an
-    MDF4 file: one channel group, time master [s], the signals [V], ``angle`` [rad]."""
+    MDF4 file: one channel group, time master [s], the signals [V], ``angle`` [rad].
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The MDF4 file.
+    cap : dict of ndarray
+        The capture columns (``t`` [s] and the channels).
+    comment : str
+        The file's header comment.
+    """
     asammdf = _asammdf(path)
     t = np.asarray(cap["t"], float)
     sigs = [

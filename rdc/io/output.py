@@ -378,7 +378,15 @@ def write_json(path, obj, indent=2):
 def check_out_file(path, force=False):
     """Raise ScenarioError (exit 2) before any work if ``path`` may not be written as a
     single output file: an existing file needs ``force``; a directory, a symbolic link or
-    a missing or unwritable parent directory are refused."""
+    a missing or unwritable parent directory are refused.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The output file.
+    force : bool
+        Replace an existing file.
+    """
     p = os.fspath(path) if isinstance(path, str | os.PathLike) else None
     if not p or not p.strip():
         _refuse(path, "a file path")
@@ -399,7 +407,15 @@ def check_out_file(path, force=False):
 def output_files(paths, force=False):
     """Yield one temporary path beside each of ``paths`` to write; on success each is
     renamed onto its path (with SIGINT/SIGTERM held back for the renames), on any failure
-    the temporaries are removed and the paths are left as they were."""
+    the temporaries are removed and the paths are left as they were.
+
+    Parameters
+    ----------
+    paths : sequence of pathlib.Path
+        The files to write.
+    force : bool
+        Replace existing files.
+    """
     for p in paths:
         check_out_file(p, force)
     tmps = []

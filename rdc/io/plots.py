@@ -43,7 +43,13 @@ def envelope(t, y, max_points=MAX_PLOT_POINTS):
 
 def new_figure(**kw):
     """A matplotlib Figure on the Agg canvas, without pyplot (whose import and global
-    figure registry cost ~0.2 s at start-up; nothing needs closing)."""
+    figure registry cost ~0.2 s at start-up; nothing needs closing).
+
+    Parameters
+    ----------
+    **kw
+        Passed to ``matplotlib.figure.Figure`` (``figsize``, ``layout``, ...).
+    """
     # matplotlib on first use: its import costs ~0.2 s, and most commands draw nothing
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure  # (matplotlib: as above)

@@ -44,7 +44,19 @@ def _opt(v):
 
 
 def markdown(rows, title, notes=(), against=None):
-    """ranges.md: the table, then the float-twin comparison when given."""
+    """ranges.md: the table, then the float-twin comparison when given.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The rows of ``rdc.analysis.ranges.table``.
+    title : str
+        The page's title.
+    notes : sequence of str
+        Lines put under the title.
+    against : dict, optional
+        The float-twin comparison (``rdc.analysis.ranges.against_float``).
+    """
     sweep = any("min_scenario" in r for r in rows)
     out = [f"# {title}", ""] + [f"{n}" for n in notes] + [""]
     head = "| register | container | Q | unit | declared | min [LSB] | max [LSB] | min / max [SI]"
@@ -93,11 +105,26 @@ def markdown(rows, title, notes=(), against=None):
 
 
 def head_rule(head):
-    """The Markdown rule line under a header line."""
+    """The Markdown rule line under a header line.
+
+    Parameters
+    ----------
+    head : str
+        A Markdown table's header line.
+    """
     return "|" + "---|" * (head.count("|") - 1)
 
 
 def write_csv(path, rows):
+    """ranges.csv: one row a register (the columns of ``rdc.analysis.ranges.table``).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The CSV file.
+    rows : list of dict
+        The rows of ``rdc.analysis.ranges.table``.
+    """
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(CSV_COLUMNS)
@@ -107,7 +134,17 @@ def write_csv(path, rows):
 
 def json_data(rows, meta, against=None):
     """ranges.json: ``registers.<name>.{min, max, min_isr, max_isr, saturations, wraps,
-    bits_used, headroom_bits, proposal, ...}`` plus ``meta`` and ``against_float``."""
+    bits_used, headroom_bits, proposal, ...}`` plus ``meta`` and ``against_float``.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The rows of ``rdc.analysis.ranges.table``.
+    meta : dict
+        The run's description (scenario, options).
+    against : dict, optional
+        The float-twin comparison.
+    """
     regs = {}
     for r in rows:
         d = {k: v for k, v in r.items() if k not in ("register",)}
@@ -120,13 +157,36 @@ def json_data(rows, meta, against=None):
 
 
 def write_json_file(path, rows, meta, against=None):
+    """Write :func:`json_data` to ``path`` (ranges.json).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The JSON file.
+    rows : list of dict
+        The rows of ``rdc.analysis.ranges.table``.
+    meta : dict
+        The run's description.
+    against : dict, optional
+        The float-twin comparison.
+    """
     write_json(path, json_data(rows, meta, against))
 
 
 def bits_plot(rows, title, path):
     """bits.png: one row a register, one column a bit weight (bit length of |value|: 0 =
     zero, b = 2^(b-1)..2^b-1), colour the fraction of ISRs; the container's limit (black)
-    and the proposal's (blue) marked, occupancy beyond the proposal in red."""
+    and the proposal's (blue) marked, occupancy beyond the proposal in red.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The rows of ``rdc.analysis.ranges.table``.
+    title : str
+        The figure's title.
+    path : pathlib.Path
+        The PNG file.
+    """
     names = [r["register"] for r in rows]
     n = len(names)
     occ = np.zeros((n, 65))
@@ -187,7 +247,13 @@ def _rect(b, i):
 
 
 def fmt_row(r):
-    """A printed line of the command's short table."""
+    """A printed line of the command's short table.
+
+    Parameters
+    ----------
+    r : dict
+        A row of ``rdc.analysis.ranges.table``.
+    """
     return (
         f"  {r['register']:<11} {r['container']:<6} used {r['bits_used']:>2} bits, "
         f"headroom {r['headroom_bits']:>2} (clamp {_opt(r['headroom_clamp_bits']):>2}), "
@@ -196,7 +262,13 @@ def fmt_row(r):
 
 
 def budget_markdown(rows):
-    """The --budget table (``rdc.analysis.ranges.budget`` rows)."""
+    """The --budget table (``rdc.analysis.ranges.budget`` rows).
+
+    Parameters
+    ----------
+    rows : list of dict
+        The rows of ``rdc.analysis.ranges.budget``.
+    """
     out = ["", "## Error budget (one source at its ideal setting at a time, closed loop)", ""]
     out += ["| source | ideal setting | angle error [arcmin rms] | velocity noise [rpm rms] "]
     out[-1] += "| share of angle error | share of velocity noise |"
@@ -214,7 +286,17 @@ def budget_markdown(rows):
 
 
 def budget_plot(rows, title, path):
-    """budget.png: each source's share of the angle error and of the velocity noise."""
+    """budget.png: each source's share of the angle error and of the velocity noise.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The rows of ``rdc.analysis.ranges.budget``.
+    title : str
+        The figure's title.
+    path : pathlib.Path
+        The PNG file.
+    """
     src = [r for r in rows if r["angle_share"] is not None or r["velocity_share"] is not None]
     fig = new_figure(figsize=(8, 3.5))
     ax = fig.add_subplot(1, 1, 1)

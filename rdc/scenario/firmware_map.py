@@ -47,16 +47,38 @@ class Source:
     unless: str | None = None
 
     def keys(self, sc):
-        """The scenario keys this field is made of in ``sc``."""
+        """The scenario keys this field is made of in ``sc``.
+
+        Parameters
+        ----------
+        sc : dict
+            A resolved scenario.
+        """
         if self.unless is not None and _get(sc, self.unless) is not None:
             return [self.unless]
         return _KEY_RE.findall(self.expr)
 
     def formula(self, sc):
+        """The formula the field is computed by in ``sc``: ``expr``, or the ``unless`` key
+        when it is given.
+
+        Parameters
+        ----------
+        sc : dict
+            A resolved scenario.
+        """
         return self.unless if self.keys(sc) == [self.unless] else self.expr
 
     def value(self, sc, replace=None):
-        """The field's value; ``replace = (key, x)`` evaluates it with that key set to x."""
+        """The field's value; ``replace = (key, x)`` evaluates it with that key set to x.
+
+        Parameters
+        ----------
+        sc : dict
+            A resolved scenario.
+        replace : tuple, optional
+            ``(key, x)``: evaluate with scenario key ``key`` set to ``x``.
+        """
         vals = [replace[1] if replace and k == replace[0] else _get(sc, k) for k in self.keys(sc)]
         if self.fn is None or self.keys(sc) == [self.unless]:
             return vals[0]
@@ -114,7 +136,13 @@ BY_FIELD = {s.field: s for s in MAP}
 
 
 def firmware_config(sc):
-    """The FirmwareConfig a resolved scenario asks for."""
+    """The FirmwareConfig a resolved scenario asks for.
+
+    Parameters
+    ----------
+    sc : dict
+        A resolved scenario.
+    """
     return FirmwareConfig(**{s.field: s.value(sc) for s in MAP})
 
 
@@ -128,7 +156,13 @@ _COMPILED_MAX = 256
 
 def compile_firmware(sc):
     """``compile_params(firmware_config(sc))`` (cached by config); a GainError becomes a
-    ScenarioError."""
+    ScenarioError.
+
+    Parameters
+    ----------
+    sc : dict
+        A resolved scenario.
+    """
     cfg = firmware_config(sc)
     key = tuple(getattr(cfg, f.name) for f in dataclasses.fields(cfg))
     hit = _COMPILED.get(key)
@@ -145,7 +179,13 @@ def compile_firmware(sc):
 
 
 def check_firmware(sc):
-    """Raise ScenarioError (naming scenario keys) if the firmware cannot represent ``sc``."""
+    """Raise ScenarioError (naming scenario keys) if the firmware cannot represent ``sc``.
+
+    Parameters
+    ----------
+    sc : dict
+        A scenario whose values are type- and range-checked.
+    """
     compile_firmware(sc)
 
 
@@ -228,6 +268,13 @@ def scenario_error(e, sc):
     compiler states the representable range of its field, the range of that key that
     works with the other keys as they are; a derived field also names the other keys,
     their values and the derived value.
+
+    Parameters
+    ----------
+    e : firmware_model.gains.GainError
+        The compiler's error (naming its own field).
+    sc : dict
+        The scenario being compiled.
     """
     sources = [BY_FIELD[name] for name in e.field.split(" * ")]
     keys = list(dict.fromkeys(k for s in sources for k in s.keys(sc)))

@@ -67,7 +67,13 @@ class Field:
         return self.default is None
 
     def contains(self, x):
-        """True if the (type-checked, converted) value ``x`` is in the declared range."""
+        """True if the (type-checked, converted) value ``x`` is in the declared range.
+
+        Parameters
+        ----------
+        x : float, int, bool or str
+            The value, type-checked and converted.
+        """
         if self.choices:
             return x in self.choices
         if self.zero_ok and x == 0:
@@ -146,7 +152,29 @@ def _parse_allowed(allowed, kind):
 
 
 def K(section, key, type_, default, unit, allowed, meaning, absent="", example=None):  # noqa: N802
-    """One row of :data:`SCHEMA` (see the module docstring)."""
+    """One row of :data:`SCHEMA` (see the module docstring).
+
+    Parameters
+    ----------
+    section : str
+        The section name.
+    key : str
+        The key name.
+    type_ : {float, int, bool, str}
+        The Python type (``str``: a string from ``allowed``).
+    default : object
+        The default (None: optional key).
+    unit : str
+        The unit (``""``: none).
+    allowed : str
+        The range, an interval, a set or ``""`` (module docstring).
+    meaning : str
+        What the key sets.
+    absent : str
+        What an optional key's absence means.
+    example : object
+        An optional key's example value (default file).
+    """
     kind = _KINDS[type_]
     if type_ is float and isinstance(default, int):
         default = float(default)
@@ -270,6 +298,12 @@ SECTION_NOTES = {
 
 
 def field(name):
-    """The Field of ``"section.key"`` (KeyError if there is none)."""
+    """The Field of ``"section.key"`` (KeyError if there is none).
+
+    Parameters
+    ----------
+    name : str
+        ``"section.key"``.
+    """
     section, key = name.split(".", 1)
     return FIELDS[section][key]

@@ -75,6 +75,7 @@ class FirmwareC:
 
 
 def cache_dir():
+    """The directory compiled ISR libraries are cached in (created if missing)."""
     env = os.environ.get("RDC_SIL_CACHE")
     if env:
         return Path(env)
@@ -111,7 +112,17 @@ def _link_flags():
 def prepare(paths, cflags="", timeout_s=ISR_TIMEOUT_S):
     """A ``FirmwareC`` for ``paths`` (``.c`` files, or a single ``.so``) compiled with the
     extra ``cflags`` (a shell word string); ``timeout_s``: the ISR time limit.  Raises
-    ScenarioError (exit 2)."""
+    ScenarioError (exit 2).
+
+    Parameters
+    ----------
+    paths : sequence of str or os.PathLike
+        ``.c`` files, or a single ``.so``.
+    cflags : str
+        Extra compiler flags (a shell word string).
+    timeout_s : float > 0
+        The ISR time limit [s].
+    """
     if not (isinstance(timeout_s, int | float) and 0 < timeout_s <= 3600):
         raise ScenarioError("--isr-timeout", timeout_s, "a number of seconds in (0, 3600]")
     if isinstance(paths, str | os.PathLike):

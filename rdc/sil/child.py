@@ -46,7 +46,15 @@ PR_SET_PDEATHSIG = 1  # <sys/prctl.h>
 
 def shared_zeros(shape, dtype):
     """A zeroed array in an anonymous shared mapping: what a forked child writes into it
-    the parent sees."""
+    the parent sees.
+
+    Parameters
+    ----------
+    shape : int or tuple of int
+        The array's shape.
+    dtype : numpy.dtype
+        Its dtype.
+    """
     dtype = np.dtype(dtype)
     count = int(np.prod(shape, dtype=np.int64))
     size = max(1, count * dtype.itemsize)
@@ -118,7 +126,17 @@ def _drain(r, data):
 
 
 def run_isolated(work, timeout_s, where):
-    """``work(counter)`` in a forked child; its result (see the module docstring)."""
+    """``work(counter)`` in a forked child; its result (see the module docstring).
+
+    Parameters
+    ----------
+    work : callable
+        ``work(counter)``, run in the child.
+    timeout_s : float > 0
+        Longest time one ISR may take [s].
+    where : str
+        What runs, for the messages.
+    """
     counter = shared_zeros(2, np.int64)
     counter[INDEX] = -1
     r, w = os.pipe()

@@ -111,6 +111,35 @@ def closed_loop_kernel_c(
     As ``rdc.sim.timeline.closed_loop_kernel`` (``noise``, ``plant`` ... ``dist``), with ``sil``
     (``Sil``) instead of the firmware record, ``rec`` a ``SilRecording`` and ``bench``
     receiving the inputs of ISRs 0 .. len(bench.i_fb) - 1.
+
+    Parameters
+    ----------
+    k0 : int >= 0
+        Index of the chunk's first ISR.
+    n : int >= 0
+        Number of ISRs.
+    noise : ndarray of float64, shape (n, N, 2)
+        The SIN/COS input noise of each sample of the chunk [V].
+    sil : Sil
+        The C ISR's function and state.
+    plant : Plant
+        The plant state, its parameters and the resolver's.
+    sched : Schedule
+        One period's events and the ZOH matrices between them.
+    cfg : CONFIG_DTYPE record
+        Rates, ADC, wiring fault, recording switches.
+    loop : LOOP_DTYPE record
+        The loop's carried state (pending commands, sampled truth).
+    scales : SCALES_DTYPE record
+        Register LSB -> SI factors for the trace.
+    motion : MOTION_DTYPE record
+        The prescribed motion (kind 0: closed loop).
+    cmd, dist : WAVE_DTYPE record
+        The velocity command and the disturbance torque.
+    rec : SilRecording
+        The outputs (SI trace, the C ISR's state, metrics).
+    bench : Bench
+        Receives the inputs of ISRs 0 .. len(bench.i_fb) - 1.
     """
     n_s = sched.carrier.shape[1]
     adc_s = sil.adc[0]
@@ -200,7 +229,17 @@ def _run_c_isr(k, keep, row, t_rec, t_ev, fw, adc_s, adc_c, cfg, loop, scales, c
 
 @njit(cache=True, _nrt=False)
 def replay_isrs(sil, bench, n):
-    """Call the ISR on the first ``n`` recorded inputs (the timing of the ISR alone)."""
+    """Call the ISR on the first ``n`` recorded inputs (the timing of the ISR alone).
+
+    Parameters
+    ----------
+    sil : Sil
+        The C ISR's function and state.
+    bench : Bench
+        The recorded inputs.
+    n : int >= 0
+        Number of ISRs replayed.
+    """
     si = sil.inp[0]
     so = sil.out[0]
     n_s = bench.adc.shape[2]

@@ -67,7 +67,15 @@ def check_adc(bits, full_scale_v):
 
 @njit(cache=True)
 def adc_lsb(bits, full_scale_v):
-    """One LSB ``2 * full_scale_v / 2^bits`` [V] (exact: a power-of-two division)."""
+    """One LSB ``2 * full_scale_v / 2^bits`` [V] (exact: a power-of-two division).
+
+    Parameters
+    ----------
+    bits : int in 8..16
+        ADC resolution [bit].
+    full_scale_v : float > 0
+        Bipolar input range [V].
+    """
     return 2.0 * full_scale_v / float(np.int64(1) << np.int64(bits))
 
 
@@ -117,6 +125,15 @@ def adc_code_to_volts(code, bits, full_scale_v):
     --------------------
     Input an unsigned ``bits``-wide code (int); output float64 volts, exact (a small integer
     times a power-of-two fraction of ``full_scale_v``).  No rounding, no saturation.
+
+    Parameters
+    ----------
+    code : int
+        An unsigned ``bits``-wide code.
+    bits : int in 8..16
+        ADC resolution [bit].
+    full_scale_v : float > 0
+        Bipolar input range [V].
     """
     mid = np.int64(1) << (np.int64(bits) - np.int64(1))
     return float(np.int64(code) - mid) * adc_lsb(bits, full_scale_v)
@@ -127,5 +144,12 @@ def adc_clipped(v, full_scale_v):
     """True when ``v`` lies outside the input range ``[-full_scale_v, +full_scale_v]`` [V].
 
     Such an input saturates the code; NaN counts as clipped.
+
+    Parameters
+    ----------
+    v : float
+        The input [V].
+    full_scale_v : float > 0
+        Bipolar input range [V].
     """
     return not (-full_scale_v <= v <= full_scale_v)

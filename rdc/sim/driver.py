@@ -129,7 +129,19 @@ def memory_estimate(model, n_rec, record_regs, record_inputs):
 
 def check_memory(model, n_rec, record_regs, record_inputs):
     """Refuse, before allocating, a run whose recording would not fit: ScenarioError
-    (exit 2) on ``run.duration_s``.  Parameters as ``memory_estimate``."""
+    (exit 2) on ``run.duration_s``.  Parameters as ``memory_estimate``.
+
+    Parameters
+    ----------
+    model : Model
+        The built model.
+    n_rec : int >= 0
+        Recorded rows.
+    record_regs : bool
+        Registers recorded.
+    record_inputs : bool
+        The firmware's inputs recorded (golden vectors).
+    """
     sc = model.scenario
     need = memory_estimate(model, n_rec, record_regs, record_inputs)["total"]
     if need > MEMORY_LIMIT_BYTES:

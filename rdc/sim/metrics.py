@@ -44,7 +44,25 @@ METRICS_DTYPE = np.dtype(
 def new_metrics(target, start_s, stop_s, half_s, step=True, band=0.02, ring_band=0.05):
     """A reset accumulator (0-d METRICS_DTYPE record).  ``step``: accumulate the step
     metrics of a step to ``target`` at ``start_s``, up to ``stop_s``; ``half_s``: the
-    start of the run's second half (err and ripple rms)."""
+    start of the run's second half (err and ripple rms).
+
+    Parameters
+    ----------
+    target : float
+        The step's final value [rad/s].
+    start_s : float
+        Instant of the step [s].
+    stop_s : float
+        End of the step metrics' window [s].
+    half_s : float
+        Start of the run's second half [s].
+    step : bool
+        Accumulate the step metrics.
+    band : float > 0
+        Settling band (fraction of the step).
+    ring_band : float > 0
+        Ringing band (fraction of the step).
+    """
     m = np.zeros(1, METRICS_DTYPE)[0]
     m["step"] = bool(step)
     m["target"] = target
@@ -63,7 +81,21 @@ def new_metrics(target, start_s, stop_s, half_s, step=True, band=0.02, ring_band
 def accumulate(m, t, y, v_est, err):
     """Add one full-rate sample: instant ``t`` [s], response ``y`` (true speed), the
     velocity estimate and the tracking error.  The same tests, in the same float
-    operations, as ``step_metrics`` on the array of every sample."""
+    operations, as ``step_metrics`` on the array of every sample.
+
+    Parameters
+    ----------
+    m : METRICS_DTYPE record
+        The accumulator.
+    t : float
+        The instant [s].
+    y : float
+        The true speed [rad/s].
+    v_est : float
+        The velocity estimate [rad/s].
+    err : float
+        The tracking error [rad].
+    """
     if m.step != 0 and m.target != 0.0 and t < m.stop_s:
         m.n_step += 1
         if t >= m.start_s:
@@ -96,7 +128,13 @@ def accumulate(m, t, y, v_est, err):
 
 def finish(m):
     """The metrics of an accumulator, as ``step_metrics`` (if ``step``) plus ``err_rms``
-    and ``v_ripple_rms``, ``rms`` of the second half."""
+    and ``v_ripple_rms``, ``rms`` of the second half.
+
+    Parameters
+    ----------
+    m : METRICS_DTYPE record
+        The accumulator.
+    """
     out = {}
     if m["step"]:
         out = {

@@ -171,12 +171,24 @@ def plant_params(
 
 
 def plant_from_scenario(plant_section):
-    """The ``PLANT_DTYPE`` record of a resolved scenario's ``[plant]`` section."""
+    """The ``PLANT_DTYPE`` record of a resolved scenario's ``[plant]`` section.
+
+    Parameters
+    ----------
+    plant_section : dict
+        A resolved scenario's ``[plant]`` section.
+    """
     return plant_params(**{name: plant_section[name] for name in PLANT_DTYPE.names})
 
 
 def is_rigid(params):
-    """True when ``params`` selects the rigid (one-mass) model (``load_inertia_kgm2 == 0``)."""
+    """True when ``params`` selects the rigid (one-mass) model (``load_inertia_kgm2 == 0``).
+
+    Parameters
+    ----------
+    params : PLANT_DTYPE record
+        The plant's parameters.
+    """
     return float(params["load_inertia_kgm2"]) == 0.0
 
 
@@ -351,7 +363,15 @@ def _step_rigid_free(phi, gamma, x, u0, u2):
 
 @njit(cache=True)
 def clip_current(iq_ref, i_max):
-    """Clip a current reference to ``[-i_max, +i_max]`` [A]."""
+    """Clip a current reference to ``[-i_max, +i_max]`` [A].
+
+    Parameters
+    ----------
+    iq_ref : float
+        The current reference [A].
+    i_max : float > 0
+        The limit [A].
+    """
     if iq_ref > i_max:
         return i_max
     if iq_ref < -i_max:
@@ -459,7 +479,27 @@ def advance_interval(x, phis, gammas, i, substeps, iq_ref, t_d, coulomb_nm, i_ma
     Why: slicing ``phis[i]`` and passing arrays to a non-inlined function costs numba a
     reference-count increment and decrement per array (~55 ns of the default loop's
     ~110 ns plant time); the common case (rigid, no Coulomb friction, moving) needs
-    neither."""
+    neither.
+
+    Parameters
+    ----------
+    x : ndarray of float64
+        The plant state (advanced in place).
+    phis, gammas : ndarray of float64
+        The ZOH matrices of each interval of the period.
+    i : int
+        The interval.
+    substeps : int >= 1
+        Sub-steps of the interval (Coulomb friction).
+    iq_ref : float
+        The current reference [A].
+    t_d : float
+        The disturbance torque [Nm].
+    coulomb_nm : float >= 0
+        Coulomb friction [Nm].
+    i_max : float > 0
+        The current limit [A].
+    """
     if coulomb_nm == 0.0 and phis[i, THETA_L, THETA_L] == 0.0:
         u0 = clip_current(iq_ref, i_max)
         for _ in range(substeps):
@@ -483,7 +523,15 @@ def advance_interval(x, phis, gammas, i, substeps, iq_ref, t_d, coulomb_nm, i_ma
 
 @njit(cache=True)
 def shaft_torque(x, params):
-    """Shaft torque motor -> load, ``k (theta_m - theta_l) + c (w_m - w_l)`` [Nm]; 0 if rigid."""
+    """Shaft torque motor -> load, ``k (theta_m - theta_l) + c (w_m - w_l)`` [Nm]; 0 if rigid.
+
+    Parameters
+    ----------
+    x : ndarray of float64
+        The plant state.
+    params : PLANT_DTYPE record
+        The plant's parameters.
+    """
     if params["load_inertia_kgm2"] == 0.0:
         return 0.0
     return params["shaft_stiffness_nm_per_rad"] * (x[THETA_M] - x[THETA_L]) + params[
@@ -532,7 +580,19 @@ def motor_accel(x, params, t_d, coulomb_nm):
 
 @njit(cache=True)
 def load_accel(x, params, t_d, coulomb_nm):
-    """Instantaneous load acceleration ``dw_l/dt`` [rad/s^2]; the motor's if rigid."""
+    """Instantaneous load acceleration ``dw_l/dt`` [rad/s^2]; the motor's if rigid.
+
+    Parameters
+    ----------
+    x : ndarray of float64
+        The plant state.
+    params : PLANT_DTYPE record
+        The plant's parameters.
+    t_d : float
+        The disturbance torque [Nm].
+    coulomb_nm : float >= 0
+        Coulomb friction [Nm].
+    """
     if params["load_inertia_kgm2"] == 0.0:
         return motor_accel(x, params, t_d, coulomb_nm)
     return (shaft_torque(x, params) + t_d) / params["load_inertia_kgm2"]

@@ -34,7 +34,19 @@ def _terminate(pool):
 
 def run_jobs(fn, jobs, on_done, processes=None):
     """Call ``fn(*job)`` for every job; ``on_done(job, result)`` in the calling process as
-    each finishes (any order).  Inline when one process (or one job) is enough."""
+    each finishes (any order).  Inline when one process (or one job) is enough.
+
+    Parameters
+    ----------
+    fn : callable
+        A picklable function.
+    jobs : list of tuple
+        The arguments of each call.
+    on_done : callable
+        ``on_done(job, result)``.
+    processes : int, optional
+        Worker processes (default: one per core).
+    """
     jobs = list(jobs)
     n = min(processes or cores(), len(jobs))
     if n <= 1:

@@ -100,12 +100,26 @@ Collector = namedtuple("Collector", "spec acc hist buf fill vals")
 
 
 def container_bits(name):
-    """The register's container width [bit] (32 or 64)."""
+    """The register's container width [bit] (32 or 64).
+
+    Parameters
+    ----------
+    name : str
+        A state register's name.
+    """
     return STATE_DTYPE.fields[name][0].itemsize * 8
 
 
 def clamp_limits(name, params):
-    """The register's own clamp ``(lo, hi)`` [LSB], or None; ``params``: PARAM_DTYPE."""
+    """The register's own clamp ``(lo, hi)`` [LSB], or None; ``params``: PARAM_DTYPE.
+
+    Parameters
+    ----------
+    name : str
+        A state register's name.
+    params : PARAM_DTYPE record
+        The compiled firmware's parameters.
+    """
     clamp = SPECS[name][1]
     if clamp == "i_lim":
         lim = int(params["i_lim"])
@@ -117,7 +131,13 @@ def clamp_limits(name, params):
 
 
 def new_collector(fw):
-    """A reset collector for the firmware records ``fw`` (``rdc.sim.timeline.Firmware``)."""
+    """A reset collector for the firmware records ``fw`` (``rdc.sim.timeline.Firmware``).
+
+    Parameters
+    ----------
+    fw : Firmware
+        The firmware records.
+    """
     n = len(REG_NAMES)
     spec = np.zeros((n, 6), np.int64)
     acc = np.zeros((n, 8), np.int64)
@@ -170,7 +190,13 @@ def _abs_bit_length(typingctx, x):
 
 @njit(cache=True)
 def abs_bit_length(x):
-    """``_abs_bit_length`` callable from Python (tests)."""
+    """``_abs_bit_length`` callable from Python (tests).
+
+    Parameters
+    ----------
+    x : int
+        The value.
+    """
     return _abs_bit_length(np.int64(x))
 
 
@@ -239,7 +265,13 @@ def _reduce(r, vals, m, k_first, spec, acc, h):
 
 @njit(cache=True)
 def flush(col):
-    """Reduce the buffered ISRs into the running ranges; empties the buffer."""
+    """Reduce the buffered ISRs into the running ranges; empties the buffer.
+
+    Parameters
+    ----------
+    col : Collector
+        The range collector.
+    """
     m = col.fill[0]
     if m == 0:
         return
@@ -267,7 +299,17 @@ def flush(col):
 
 @njit(cache=True, inline="always")
 def collect(col, w64, k):
-    """Buffer the state words after ISR ``k`` (the caller flushes a full buffer)."""
+    """Buffer the state words after ISR ``k`` (the caller flushes a full buffer).
+
+    Parameters
+    ----------
+    col : Collector
+        The range collector.
+    w64 : ndarray of int64
+        The state words after the ISR.
+    k : int >= 0
+        The ISR's index.
+    """
     i = col.fill[0]
     if i == 0:
         col.fill[1] = k
@@ -287,7 +329,37 @@ def _run_isr_ranges(k, keep, row, t_rec, t_ev, fw, adc_s, adc_c, cfg, loop, scal
 # Compiled as closed_loop_kernel is (no reference counting: nothing here allocates).
 @njit(cache=True, _nrt=False)
 def ranges_kernel(k0, n, noise, col, fw, plant, sched, cfg, loop, scales, motion, cmd, dist, rec):
-    """``closed_loop_kernel`` with the range collector ``col`` after every ISR."""
+    """``closed_loop_kernel`` with the range collector ``col`` after every ISR.
+
+    Parameters
+    ----------
+    k0 : int >= 0
+        Index of the chunk's first ISR.
+    n : int >= 0
+        Number of ISRs.
+    noise : ndarray of float64, shape (n, N, 2)
+        The SIN/COS input noise of each sample of the chunk [V].
+    col : Collector
+        The range collector (:func:`new_collector`).
+    fw : Firmware
+        The register state and parameters (or the float twin's).
+    plant : Plant
+        The plant state, its parameters and the resolver's.
+    sched : Schedule
+        One period's events and the ZOH matrices between them.
+    cfg : CONFIG_DTYPE record
+        Rates, ADC, wiring fault, recording switches.
+    loop : LOOP_DTYPE record
+        The loop's carried state (pending commands, sampled truth).
+    scales : SCALES_DTYPE record
+        Register LSB -> SI factors for the trace.
+    motion : MOTION_DTYPE record
+        The prescribed motion (kind 0: closed loop).
+    cmd, dist : WAVE_DTYPE record
+        The velocity command and the disturbance torque.
+    rec : Recording
+        The outputs (SI trace, registers, inputs, metrics).
+    """
     # Blocks of BLOCK ISRs, each reduced after it (a call inside the event loop would cost
     # more than the reduction: LLVM must then reload the loop's records after each ISR).
     b = 0
@@ -317,7 +389,13 @@ def ranges_kernel(k0, n, noise, col, fw, plant, sched, cfg, loop, scales, motion
 def finish(col):
     """The collected ranges as plain data: ``{"isr_count": n, "registers": {name: {min,
     max, min_isr, max_isr, saturations, wraps, hist}}}`` (integers, min/max in LSB; a
-    register of a run of no ISR has min = max = None)."""
+    register of a run of no ISR has min = max = None).
+
+    Parameters
+    ----------
+    col : Collector
+        The range collector (flushed here).
+    """
     regs = {}
     n = int(col.acc[0, A_N]) if len(REG_NAMES) else 0
     for r, name in enumerate(REG_NAMES):
@@ -337,7 +415,17 @@ def finish(col):
 
 def collector_for(model, fw, firmware=None):
     """The collector of a run with ``run.ranges = true`` (else None); refused (exit 2) for
-    the float twin and a C ISR (``firmware``), which have no fixed-point registers here."""
+    the float twin and a C ISR (``firmware``), which have no fixed-point registers here.
+
+    Parameters
+    ----------
+    model : rdc.sim.model.Model
+        The built model.
+    fw : Firmware
+        Its firmware records.
+    firmware : rdc.sil.build.FirmwareC, optional
+        A C ISR in place of the model.
+    """
     if not model.scenario["run"].get("ranges"):
         return None
     if firmware is not None:

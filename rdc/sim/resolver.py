@@ -169,6 +169,13 @@ def carrier(t, p):
     """Carrier as seen at the feedback windings, normalised [-]: ``sin(psi) + h sin(3 psi)``.
 
     ``psi = 2 pi f_ex t + phi`` [rad], ``h = p["harmonic"]``.
+
+    Parameters
+    ----------
+    t : float or ndarray of float
+        Time [s].
+    p : RESOLVER_DTYPE record
+        The resolver's parameters.
     """
     psi = 2.0 * math.pi * p["excitation_hz"] * t + p["phase_shift_deg"] * DEG
     if p["harmonic"] == 0.0:
@@ -202,7 +209,19 @@ def resolver_signals(t, theta_m, p, n_sin, n_cos):
 def signals_at_carrier(c, theta_m, p, n_sin, n_cos):
     """``resolver_signals`` given the carrier value ``c = carrier(t, p)`` at the instant:
     the closed loop tabulates the carrier per sample instant, since it repeats every
-    isr_hz / excitation_hz ISRs."""
+    isr_hz / excitation_hz ISRs.
+
+    Parameters
+    ----------
+    c : float
+        The carrier value at the instant.
+    theta_m : float
+        Mechanical rotor angle [rad].
+    p : RESOLVER_DTYPE record
+        The resolver's parameters.
+    n_sin, n_cos : float
+        The noise on SIN and COS [V].
+    """
     amp = p["ratio"] * p["excitation_v"] * c
     e = p["pole_pairs"] * theta_m
     v_sin = amp * math.sin(e) + p["offset_sin_v"] + n_sin

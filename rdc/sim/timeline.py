@@ -206,7 +206,13 @@ Recording = namedtuple("Recording", "trace regs regs_words ref_regs inputs input
 
 
 def new_record(dtype):
-    """A zeroed 0-d record of ``dtype`` (numba passes it by reference)."""
+    """A zeroed 0-d record of ``dtype`` (numba passes it by reference).
+
+    Parameters
+    ----------
+    dtype : numpy.dtype
+        A structured dtype.
+    """
     return np.zeros(1, dtype)[0]
 
 
@@ -218,6 +224,23 @@ def wave(kind, t, amplitude, frequency_hz, start_s, stop_s, rate=0.0):
     from ``start_s``; chirp: ``amplitude sin(phi(t))``, a linear sweep from 0 Hz at
     ``start_s`` to ``frequency_hz`` at ``stop_s``; ramp: ``rate (t - start)`` until it
     reaches ``amplitude``, then ``amplitude``.  Zero before ``start_s``.
+
+    Parameters
+    ----------
+    kind : int
+        The waveform (``WAVE_*``).
+    t : float
+        Time [s].
+    amplitude : float
+        Height or amplitude (the waveform's unit).
+    frequency_hz : float >= 0
+        Sine frequency; chirp: final frequency [Hz].
+    start_s : float >= 0
+        Start [s].
+    stop_s : float
+        End of the chirp's sweep [s].
+    rate : float
+        Ramp slope (the waveform's unit per s).
     """
     if kind == WAVE_NONE or t < start_s:
         return 0.0
@@ -237,7 +260,15 @@ def wave(kind, t, amplitude, frequency_hz, start_s, stop_s, rate=0.0):
 
 @njit(cache=True)
 def wave_si(w, t):
-    """The waveform record ``w`` (WAVE_DTYPE) at time ``t``, in SI units."""
+    """The waveform record ``w`` (WAVE_DTYPE) at time ``t``, in SI units.
+
+    Parameters
+    ----------
+    w : WAVE_DTYPE record
+        The waveform.
+    t : float
+        Time [s].
+    """
     v = wave(w.kind, t, w.amplitude, w.frequency_hz, w.start_s, w.stop_s, w.rate)
     return v * w.unit
 
@@ -278,6 +309,33 @@ def closed_loop_kernel(k0, n, noise, fw, plant, sched, cfg, loop, scales, motion
     ``rec.trace`` (and a row of ``rec.regs`` / ``rec.ref_regs``) every ``cfg.decimate``
     ISRs, the firmware's inputs of every ISR when ``rec.inputs`` is not empty, and adds
     every ISR to ``rec.metrics`` (full rate, whatever is recorded).
+
+    Parameters
+    ----------
+    k0 : int >= 0
+        Index of the chunk's first ISR.
+    n : int >= 0
+        Number of ISRs.
+    noise : ndarray of float64, shape (n, N, 2)
+        The SIN/COS input noise of each sample of the chunk [V].
+    fw : Firmware
+        The register state and parameters (or the float twin's).
+    plant : Plant
+        The plant state, its parameters and the resolver's.
+    sched : Schedule
+        One period's events and the ZOH matrices between them.
+    cfg : CONFIG_DTYPE record
+        Rates, ADC, wiring fault, recording switches.
+    loop : LOOP_DTYPE record
+        The loop's carried state (pending commands, sampled truth).
+    scales : SCALES_DTYPE record
+        Register LSB -> SI factors for the trace.
+    motion : MOTION_DTYPE record
+        The prescribed motion (kind 0: closed loop).
+    cmd, dist : WAVE_DTYPE record
+        The velocity command and the disturbance torque.
+    rec : Recording
+        The outputs (SI trace, registers, inputs, metrics).
     """
     event_loop(
         k0, n, noise, fw.adc, fw, plant, sched, cfg, loop, scales, motion, cmd, dist, rec, _run_isr
@@ -293,7 +351,39 @@ def event_loop(
     the first, and at the last sample ``isr_step(k, keep, row, t_rec, t_ev, fw, adc_sin,
     adc_cos, cfg, loop, scales, cmd, rec)``: the firmware model's ISR (``_run_isr``) or a
     C ISR behind the SIL ABI (``rdc.sil.kernel``), whose ``fw`` and ``rec`` are its own.
-    Inlined into each kernel, so the ISR call is direct."""
+    Inlined into each kernel, so the ISR call is direct.
+
+    Parameters
+    ----------
+    k0 : int >= 0
+        Index of the chunk's first ISR.
+    n : int >= 0
+        Number of ISRs.
+    noise : ndarray of float64, shape (n, N, 2)
+        The SIN/COS input noise of each sample of the chunk [V].
+    adc : ndarray of int32, shape (2, N)
+        The ADC codes of the period's samples (written).
+    fw : Firmware or Sil
+        The firmware record of ``isr_step``.
+    plant : Plant
+        The plant state, its parameters and the resolver's.
+    sched : Schedule
+        One period's events and the ZOH matrices between them.
+    cfg : CONFIG_DTYPE record
+        Rates, ADC, wiring fault, recording switches.
+    loop : LOOP_DTYPE record
+        The loop's carried state (pending commands, sampled truth).
+    scales : SCALES_DTYPE record
+        Register LSB -> SI factors for the trace.
+    motion : MOTION_DTYPE record
+        The prescribed motion (kind 0: closed loop).
+    cmd, dist : WAVE_DTYPE record
+        The velocity command and the disturbance torque.
+    rec : Recording
+        The outputs (SI trace, registers, inputs, metrics).
+    isr_step : callable
+        The ISR step (jitted), as above.
+    """
     T = 1.0 / cfg.isr_hz
     n_ev = sched.kind.shape[0]
     adc_s = adc[0]
@@ -399,7 +489,27 @@ def event_loop(
 @njit(cache=True, inline="always")
 def record_columns(tr, row, t_rec, loop, i_cmd, v_cmd_si, p_est, v_est):
     """The trace columns every firmware has (plant, command, position and velocity
-    estimates) at ``row``; the model adds its own registers' columns."""
+    estimates) at ``row``; the model adds its own registers' columns.
+
+    Parameters
+    ----------
+    tr : ndarray
+        The trace being written.
+    row : int
+        The row.
+    t_rec : float
+        The row's instant [s].
+    loop : LOOP_DTYPE record
+        The loop's carried state (the sampled truth).
+    i_cmd : float
+        The current command [A].
+    v_cmd_si : float
+        The velocity command [rad/s].
+    p_est : float
+        The position estimate [rad].
+    v_est : float
+        The velocity estimate [rad/s].
+    """
     tr[C_T, row] = t_rec
     tr[C_THETA, row] = loop.theta
     tr[C_OMEGA, row] = loop.omega

@@ -30,7 +30,15 @@ FORMATS = {"mf4": ".mf4", "vcd": ".vcd", "csv": ".csv", "parquet": ".parquet"}
 
 def out_paths(fmt, out):
     """The files a format writes for ``--out`` ``out``: the file, and for VCD its
-    ``.gtkw`` beside it (the VCD's name with ``.gtkw`` for its extension)."""
+    ``.gtkw`` beside it (the VCD's name with ``.gtkw`` for its extension).
+
+    Parameters
+    ----------
+    fmt : {"mf4", "vcd", "csv", "parquet"}
+        The export format.
+    out : pathlib.Path
+        The ``--out`` file.
+    """
     if fmt != "vcd":
         return [out]
     return [out, os.path.splitext(out)[0] + ".gtkw"]
@@ -105,5 +113,13 @@ def export_run(run_dir, fmt, out=None, columns=None, t_from=None, t_to=None, for
 
 
 def export_into(run_dir, formats):
-    """``rdc-emu run --export FORMAT``: each format into ``run_dir/trace.<ext>``."""
+    """``rdc-emu run --export FORMAT``: each format into ``run_dir/trace.<ext>``.
+
+    Parameters
+    ----------
+    run_dir : pathlib.Path
+        The run's directory (holding ``trace.npz``).
+    formats : iterable of str
+        The export formats.
+    """
     return [export_run(run_dir, fmt) for fmt in formats]

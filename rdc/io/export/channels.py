@@ -87,6 +87,15 @@ def register_factor(fmt, unit, ctx):
     within one float rounding of the exact SI value for any raw value up to 2^53 in
     magnitude (all registers are, int64 ones limited to +-2^48); nothing overflows.
     KeyError for a format and unit pair not in the table (module docstring).
+
+    Parameters
+    ----------
+    fmt : str
+        The register's format (``"Q15"``, ``"Q31"``, ...).
+    unit : str
+        The register's unit class (``STATE_FIELDS``).
+    ctx : dict
+        ``scales``, ``full_scale_v`` [V] and ``cordic_iter`` of the scenario.
     """
     s = ctx["scales"]
     fs = ctx["full_scale_v"]
@@ -111,7 +120,13 @@ def register_factor(fmt, unit, ctx):
 
 
 def scenario_context(sc):
-    """The register-scale context (``register_factor``) of a resolved scenario."""
+    """The register-scale context (``register_factor``) of a resolved scenario.
+
+    Parameters
+    ----------
+    sc : dict
+        The resolved scenario.
+    """
     c = compile_firmware(sc)
     return {
         "scales": c.scales,
@@ -122,7 +137,13 @@ def scenario_context(sc):
 
 def channels(trace):
     """A :class:`Channel` per column of ``trace`` (``rdc.io.export.trace_file.Trace``),
-    in file order; registers ``reg_<name>`` of ``STATE_FIELDS`` get their conversion."""
+    in file order; registers ``reg_<name>`` of ``STATE_FIELDS`` get their conversion.
+
+    Parameters
+    ----------
+    trace : rdc.io.export.trace_file.Trace
+        The run's trace file.
+    """
     ctx = None
     out = []
     for name, col in trace.columns.items():
@@ -145,7 +166,15 @@ def channels(trace):
 def select(chans, columns):
     """The channels named in ``columns`` (a comma-separated text or a list: trace.npz
     names or the group names ``plant``, ``estimates``, ``registers``; None: all), in file
-    order, ``t`` (the time) always first.  ScenarioError ``--columns`` for an unknown name."""
+    order, ``t`` (the time) always first.  ScenarioError ``--columns`` for an unknown name.
+
+    Parameters
+    ----------
+    chans : list of Channel
+        Every channel (:func:`channels`).
+    columns : str, list of str or None
+        The names wanted.
+    """
     if columns is None:
         return list(chans)
     names = columns.split(",") if isinstance(columns, str) else list(columns)

@@ -8,7 +8,19 @@ CSV writer.
 
 
 def write_csv(path, trace, chans, start, stop):
-    """Write rows ``[start, stop)`` of the channels ``chans`` of ``trace`` to ``path``."""
+    """Write rows ``[start, stop)`` of the channels ``chans`` of ``trace`` to ``path``.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The CSV file.
+    trace : rdc.io.export.trace_file.Trace
+        The run's trace file.
+    chans : list of rdc.io.export.channels.Channel
+        The channels written.
+    start, stop : int
+        The rows written, ``[start, stop)``.
+    """
     # pyarrow: heavy to import, needed only here
     import pyarrow as pa
     import pyarrow.csv as pcsv  # (pyarrow, as above)

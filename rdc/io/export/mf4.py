@@ -27,7 +27,15 @@ def _mdf():
 
 def header_comment(text, properties):
     """The MDF4 header comment (``<HDcomment>``): ``text`` and ``properties`` (name ->
-    str) as common properties."""
+    str) as common properties.
+
+    Parameters
+    ----------
+    text : str
+        The comment's text.
+    properties : dict of str
+        Name -> value, written as common properties.
+    """
     props = "".join(
         f'<e name="{html.escape(k)}">{html.escape(str(v))}</e>' for k, v in properties.items()
     )
@@ -38,7 +46,23 @@ def header_comment(text, properties):
 
 
 def write_mf4(path, trace, chans, start, stop, text, properties):
-    """Write rows ``[start, stop)`` of the channels ``chans`` of ``trace`` to ``path``."""
+    """Write rows ``[start, stop)`` of the channels ``chans`` of ``trace`` to ``path``.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The MF4 file.
+    trace : rdc.io.export.trace_file.Trace
+        The run's trace file.
+    chans : list of rdc.io.export.channels.Channel
+        The channels written.
+    start, stop : int
+        The rows written, ``[start, stop)``.
+    text : str
+        The header comment's text.
+    properties : dict of str
+        The header's common properties.
+    """
     MDF, Signal = _mdf()
     groups = [(g, [c for c in chans if c.group == g and c.name != "t"]) for g in GROUPS]
     groups = [(g, cs) for g, cs in groups if cs]

@@ -5,7 +5,21 @@ its version and the resolved scenario (JSON)."""
 
 
 def write_parquet(path, trace, chans, start, stop, properties):
-    """Write rows ``[start, stop)`` of the channels ``chans`` of ``trace`` to ``path``."""
+    """Write rows ``[start, stop)`` of the channels ``chans`` of ``trace`` to ``path``.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The Parquet file.
+    trace : rdc.io.export.trace_file.Trace
+        The run's trace file.
+    chans : list of rdc.io.export.channels.Channel
+        The channels written.
+    start, stop : int
+        The rows written, ``[start, stop)``.
+    properties : dict of str
+        The file's key-value metadata.
+    """
     # pyarrow: heavy to import, needed only here
     import pyarrow as pa
     import pyarrow.parquet as pq  # (pyarrow, as above)

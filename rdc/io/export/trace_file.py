@@ -34,7 +34,15 @@ _RUN_DIR_ALLOWED = (
 
 
 def missing_extra(fmt, module):
-    """The ScenarioError (exit 2) for an export format whose library is not installed."""
+    """The ScenarioError (exit 2) for an export format whose library is not installed.
+
+    Parameters
+    ----------
+    fmt : str
+        The export format.
+    module : str
+        The library it needs.
+    """
     return ScenarioError(
         "--format",
         fmt,
@@ -123,7 +131,13 @@ class Trace:
     def row_range(self, t_from=None, t_to=None):
         """``(start, stop)``: the rows with ``t_from <= t <= t_to`` [s] (None: open end).
         ScenarioError ``--from`` / ``--to`` for a value that is not finite, a reversed
-        range or one without a recorded row."""
+        range or one without a recorded row.
+
+        Parameters
+        ----------
+        t_from, t_to : float, optional
+            The time range [s] (None: open end).
+        """
         t = self.columns["t"]
         span = f"the trace spans {float(t[0]):.9g} .. {float(t[-1]):.9g} s"
         for key, v in (("--from", t_from), ("--to", t_to)):
@@ -141,7 +155,17 @@ class Trace:
     def blocks(self, names, start, stop, rows=None):
         """Yield ``(t, {name: values})`` for consecutive row blocks of ``[start, stop)``
         (``rows`` each, default BLOCK_ROWS; arrays read into memory, in the columns' own
-        dtypes)."""
+        dtypes).
+
+        Parameters
+        ----------
+        names : iterable of str
+            The columns read.
+        start, stop : int
+            The rows, ``[start, stop)``.
+        rows : int > 0, optional
+            Rows per block.
+        """
         rows = rows or BLOCK_ROWS
         for s in range(start, stop, rows):
             e = min(stop, s + rows)

@@ -43,7 +43,15 @@ _WHOLE = 1e-3
 
 def timescale(trace, start, stop):
     """``(timescale, seconds_per_unit, origin_s, exact)`` for rows ``[start, stop)``
-    (module docstring): ``exact`` False when the instants had to be rounded to 1 fs."""
+    (module docstring): ``exact`` False when the instants had to be rounded to 1 fs.
+
+    Parameters
+    ----------
+    trace : rdc.io.export.trace_file.Trace
+        The run's trace file.
+    start, stop : int
+        The rows written, ``[start, stop)``.
+    """
     origin = min(0.0, float(trace.columns["t"][start]))
     ok = [True] * len(TIMESCALES)
     last = [-1.0] * len(TIMESCALES)
@@ -254,7 +262,17 @@ def _body(f, trace, chans, idents, start, stop, unit, origin):
 
 def write_gtkw(path, vcd_name, chans):
     """The GTKWave save file: the channels grouped as their scopes, SI columns as analog
-    (interpolated) traces, registers as signed decimals; ``vcd_name`` relative to it."""
+    (interpolated) traces, registers as signed decimals; ``vcd_name`` relative to it.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The ``.gtkw`` file.
+    vcd_name : str
+        The VCD file's name, relative to ``path``.
+    chans : list of rdc.io.export.channels.Channel
+        The channels in the VCD.
+    """
     _, GTKWSave, GTKWFlag = _libs()
     with open(path, "w") as f:
         g = GTKWSave(f)
@@ -278,7 +296,27 @@ def write_gtkw(path, vcd_name, chans):
 
 def write_vcd(path, gtkw_path, vcd_name, trace, chans, start, stop, text, version):
     """Write rows ``[start, stop)`` of ``chans`` (``t`` is the time) to ``path`` and the
-    GTKWave save file to ``gtkw_path`` (naming the VCD ``vcd_name``)."""
+    GTKWave save file to ``gtkw_path`` (naming the VCD ``vcd_name``).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The VCD file.
+    gtkw_path : pathlib.Path
+        The GTKWave save file.
+    vcd_name : str
+        The VCD's name as the save file refers to it.
+    trace : rdc.io.export.trace_file.Trace
+        The run's trace file.
+    chans : list of rdc.io.export.channels.Channel
+        The channels written.
+    start, stop : int
+        The rows written, ``[start, stop)``.
+    text : str
+        The header comment.
+    version : str
+        The ``$version`` text.
+    """
     chans = [c for c in chans if c.name != "t"]
     ts_name, unit, origin, exact = timescale(trace, start, stop)
     notes = [text]
