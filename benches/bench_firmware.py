@@ -2,7 +2,7 @@
 
 The same inputs through every runner (default configuration, 160,000 ISRs = 10 s at
 16 kHz): a 50 Hz electrical rotation at 0.7 of the ADC full scale, once noise-free (the
-issue's original input; the CORDIC's sign patterns repeat, so the branch predictor learns
+first benchmark's input; the CORDIC's sign patterns repeat, so the branch predictor learns
 them) and once with 1.5 LSB rms of ADC noise (what a resolver ADC delivers).  Reported
 by ``benches/report.py`` as ISRs/s, ns/ISR and the ratio to the C twin of the same input
 (recording runners: to the C twin recording too).

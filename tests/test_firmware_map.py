@@ -1,6 +1,6 @@
 """rdc.scenario.firmware_map: the declared scenario -> FirmwareConfig table, compiler errors
-named by
-scenario key (issue 11 item 10), and load() accepting only what build() accepts."""
+named by scenario key (the key, its value and the range that works), and load() accepting
+only what build() accepts."""
 
 import dataclasses
 import math

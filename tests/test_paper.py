@@ -18,8 +18,8 @@ def c1_c2():
 
 def test_c1_traditional_rdc_is_equation_1(c1_c2):
     c1 = c1_c2[0]
-    # Issue thresholds: gain within 1 dB, phase within 5 deg up to 1 kHz, after the
-    # documented delay (forward-Euler prediction, computed from the model).
+    # Acceptance thresholds (rdc.config): gain within 1 dB, phase within 5 deg up to 1 kHz,
+    # after the documented delay (forward-Euler prediction, computed from the model).
     assert c1["measured"]["max_gain_error_db"] <= config.C1_MAX_GAIN_ERROR_DB, c1
     assert c1["measured"]["max_phase_error_deg"] <= config.C1_MAX_PHASE_ERROR_DEG, c1
     # The delay is a fraction of an ISR period (the prediction is one step ahead).

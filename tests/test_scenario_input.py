@@ -1,4 +1,5 @@
-"""Hostile scenario input (issue 11, items 4, 7, 11, 12): every case exits 2 naming the key
+"""Hostile scenario input (endless or oversized files, deep nesting, huge integers, hostile
+``--set`` values, duplicate keys): every case exits 2 naming the key
 (or ``file``), nothing reads without bound, no traceback."""
 
 import pytest

@@ -1,4 +1,4 @@
-"""Software in the loop (rdc.sil, issue 14): the C twin behind rdc_sil.h reproduces the
+"""Software in the loop (rdc.sil): the C twin behind rdc_sil.h reproduces the
 model's closed loop bit for bit; a foreign firmware closes the loop; crash, hang, compile
 error, missing symbol and wrong ABI are reported with the right exit codes."""
 

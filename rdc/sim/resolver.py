@@ -1,11 +1,11 @@
 """The resolver: excitation carrier and the SIN/COS feedback signals with their impairments.
 
-Ideal signals (technical brief, section 1), with excitation ``REF = A sin(w_ex t)``::
+Ideal signals, with excitation ``REF = A sin(w_ex t)``::
 
     SIN = r A sin(w_ex t + phi) sin(p theta)
     COS = r A sin(w_ex t + phi) cos(p theta)
 
-Modelled impairments (brief, section 8), all at once::
+Modelled impairments (the ``[resolver]`` keys of ``docs/scenario.md``), all at once::
 
     c(t)  = sin(psi) + harmonic * sin(3 psi),         psi = w_ex t + phi
     v_sin = r A c(t) (sin(p theta) + e_s)                        + offset_sin_v + n_sin
