@@ -486,7 +486,10 @@ def test_schema_is_consistent():
     for f in SCHEMA:
         if f.optional:
             assert f.absent and f.example is not None, f.name
-            assert loads("", [(f.section, f.key, f.example)])[f.section][f.key] == f.example
+            # motion.max_speed_rpm acts on a ramp only (rdc.scenario.rules.EFFECTS)
+            acting = ["motion.kind=ramp"] if f.name == "motion.max_speed_rpm" else []
+            sc = loads("", [*acting, (f.section, f.key, f.example)])
+            assert sc[f.section][f.key] == f.example
         assert f.meaning.endswith("."), f.name
     assert scenario.Field is type(SCHEMA[0])
 

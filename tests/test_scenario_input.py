@@ -122,9 +122,11 @@ def test_command_under_motion_is_refused_like_a_disturbance():
 
 
 def test_disturbance_frequency_below_nyquist():
-    err = _err(load, None, ["disturbance.frequency_hz=1e9"])
+    sine = "disturbance.kind=sine"  # the frequency acts on a sine or chirp only
+    err = _err(load, None, [sine, "disturbance.frequency_hz=1e9"])
     assert err.key == "disturbance.frequency_hz" and "run.isr_hz / 2 = 8000" in str(err)
-    assert load(None, ["disturbance.frequency_hz=7999"])["disturbance"]["frequency_hz"] == 7999
+    sc = load(None, [sine, "disturbance.frequency_hz=7999"])
+    assert sc["disturbance"]["frequency_hz"] == 7999
 
 
 @pytest.mark.parametrize(

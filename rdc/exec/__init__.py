@@ -1,2 +1,8 @@
-"""Floor 6: running many scenarios (batch of files, sweep files: parse, model, run, store,
-plot)."""
+"""Floor 6: many scenarios (docs/architecture.md).
+
+Several scenario files in one ``run`` (``batch``), many scenarios on all cores (``many``),
+sweeps: the model (``sweep_spec``), the file parser (``sweep_parse``), the metric columns
+(``sweep_columns``), one scenario to one row (``sweep_run``), the resumable store
+(``sweep_store``), the executors on processes or Dask (``sweep``) and its figures
+(``sweep_plot``).  Imports floors 0-5.
+"""

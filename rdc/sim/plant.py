@@ -175,8 +175,7 @@ def plant_from_scenario(plant_section):
 
     Parameters
     ----------
-    plant_section : dict
-        A resolved scenario's ``[plant]`` section.
+    plant_section : dict (a resolved scenario's ``[plant]``)
     """
     return plant_params(**{name: plant_section[name] for name in PLANT_DTYPE.names})
 
@@ -187,7 +186,6 @@ def is_rigid(params):
     Parameters
     ----------
     params : PLANT_DTYPE record
-        The plant's parameters.
     """
     return float(params["load_inertia_kgm2"]) == 0.0
 
@@ -367,10 +365,8 @@ def clip_current(iq_ref, i_max):
 
     Parameters
     ----------
-    iq_ref : float
-        The current reference [A].
-    i_max : float > 0
-        The limit [A].
+    iq_ref, i_max : float (i_max > 0)
+        The current reference and its limit [A].
     """
     if iq_ref > i_max:
         return i_max
@@ -483,22 +479,13 @@ def advance_interval(x, phis, gammas, i, substeps, iq_ref, t_d, coulomb_nm, i_ma
 
     Parameters
     ----------
-    x : ndarray of float64
-        The plant state (advanced in place).
-    phis, gammas : ndarray of float64
-        The ZOH matrices of each interval of the period.
-    i : int
-        The interval.
-    substeps : int >= 1
-        Sub-steps of the interval (Coulomb friction).
-    iq_ref : float
-        The current reference [A].
-    t_d : float
-        The disturbance torque [Nm].
-    coulomb_nm : float >= 0
-        Coulomb friction [Nm].
-    i_max : float > 0
-        The current limit [A].
+    x : ndarray of float64 (the plant state, advanced in place)
+    phis, gammas : ndarray of float64 (the ZOH matrices of each interval of the period)
+    i : int (the interval)
+    substeps : int >= 1 (sub-steps of the interval: Coulomb friction)
+    iq_ref, t_d, coulomb_nm, i_max : float
+        Current reference [A], disturbance torque [Nm], Coulomb friction (>= 0) [Nm] and
+        current limit (> 0) [A].
     """
     if coulomb_nm == 0.0 and phis[i, THETA_L, THETA_L] == 0.0:
         u0 = clip_current(iq_ref, i_max)
@@ -527,10 +514,8 @@ def shaft_torque(x, params):
 
     Parameters
     ----------
-    x : ndarray of float64
-        The plant state.
+    x : ndarray of float64 (the plant state)
     params : PLANT_DTYPE record
-        The plant's parameters.
     """
     if params["load_inertia_kgm2"] == 0.0:
         return 0.0
@@ -584,14 +569,10 @@ def load_accel(x, params, t_d, coulomb_nm):
 
     Parameters
     ----------
-    x : ndarray of float64
-        The plant state.
+    x : ndarray of float64 (the plant state)
     params : PLANT_DTYPE record
-        The plant's parameters.
-    t_d : float
-        The disturbance torque [Nm].
-    coulomb_nm : float >= 0
-        Coulomb friction [Nm].
+    t_d, coulomb_nm : float
+        Disturbance torque and Coulomb friction (>= 0) [Nm].
     """
     if params["load_inertia_kgm2"] == 0.0:
         return motor_accel(x, params, t_d, coulomb_nm)
