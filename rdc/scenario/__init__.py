@@ -34,6 +34,11 @@ Rules
 * ``[motion]`` present means prescribed motion (the control loop is off); it appears in
   the resolved scenario only if the file or an override names it.  Under it, ``[command]``
   and ``[disturbance]`` keys must keep their defaults (they would be ignored).
+* A key that only acts under some setting of other keys (declared in
+  :data:`rdc.scenario.rules.EFFECTS`: ``firmware.cordic_iterations`` only with the CORDIC,
+  ``firmware.dc_shift`` only with DC removal, the ``[motion]``, ``[command]`` and
+  ``[disturbance]`` keys only under the kinds that read them, ...) must keep its default
+  elsewhere; a sweep axis over it is an error wherever it is inert.
 * Every error is a :class:`ScenarioError` whose message names the key, the value and
   what is allowed.
 """
