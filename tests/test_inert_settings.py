@@ -20,14 +20,20 @@ CASES = {
     "motion.amplitude_deg": (5.0, ["motion.kind=constant"], ["motion.kind=sine"]),
     "motion.frequency_hz": (5.0, ["motion.kind=step"], ["motion.kind=chirp"]),
     "motion.acceleration_rps2": (5.0, ["motion.kind=sine"], ["motion.kind=ramp"]),
-    "motion.max_speed_rpm": (100.0, ["motion.kind=constant"], ["motion.kind=ramp",
-                             "motion.acceleration_rps2=5"]),  # fmt: skip
+    "motion.max_speed_rpm": (
+        100.0,
+        ["motion.kind=constant"],
+        ["motion.kind=ramp", "motion.acceleration_rps2=5"],
+    ),
     "motion.start_s": (0.01, ["motion.kind=chirp"], ["motion.kind=step"]),
     "command.amplitude_rpm": (100.0, ["command.kind=none"], ["command.kind=velocity_step"]),
     "command.frequency_hz": (5.0, ["command.kind=velocity_step"], ["command.kind=velocity_sine"]),
     "command.start_s": (0.02, ["command.kind=none"], ["command.kind=velocity_ramp"]),
-    "command.ramp_rpm_per_s": (5000.0, ["command.kind=velocity_chirp"],
-                               ["command.kind=velocity_ramp"]),  # fmt: skip
+    "command.ramp_rpm_per_s": (
+        5000.0,
+        ["command.kind=velocity_chirp"],
+        ["command.kind=velocity_ramp"],
+    ),
     "disturbance.amplitude_nm": (0.1, ["disturbance.kind=none"], ["disturbance.kind=step"]),
     "disturbance.frequency_hz": (5.0, ["disturbance.kind=step"], ["disturbance.kind=sine"]),
     "disturbance.start_s": (0.02, ["disturbance.kind=none"], ["disturbance.kind=chirp"]),
@@ -36,10 +42,16 @@ CASES = {
     "firmware.kii_fraction": (0.2, ["firmware.kii=1e9"], ["firmware.rdc=observer"]),
     "firmware.feedforward": (0.5, ["firmware.rdc=traditional"], ["firmware.rdc=observer"]),
     "firmware.cordic_iterations": (16, ["firmware.angle=cmsis_q31"], ["firmware.angle=cordic"]),
-    "firmware.dc_shift": (8, ["firmware.dc_offset_removal=false"],
-                          ["firmware.dc_offset_removal=true"]),  # fmt: skip
-    "firmware.decoupling_filter_hz": (300.0, ["firmware.decoupling=false"],
-                                      ["firmware.decoupling=true"]),  # fmt: skip
+    "firmware.dc_shift": (
+        8,
+        ["firmware.dc_offset_removal=false"],
+        ["firmware.dc_offset_removal=true"],
+    ),
+    "firmware.decoupling_filter_hz": (
+        300.0,
+        ["firmware.decoupling=false"],
+        ["firmware.decoupling=true"],
+    ),
 }
 
 
