@@ -175,7 +175,7 @@ def test_bode_estimate_counts_every_dwell():
         (["run.duration_s=2"], "sensor-position", "run.duration_s"),
         (["run.decimate=10"], "sensor-position", "run.decimate"),
         (["run.record=false"], "velocity-open", "run.record"),
-        (["motion.frequency_hz=10"], "sensor-position", "motion.frequency_hz"),
+        (["motion.kind=sine", "motion.frequency_hz=10"], "sensor-position", "motion.kind"),
         (["motion.speed_rpm=100"], "velocity-closed", "motion"),
     ],
 )
