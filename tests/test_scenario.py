@@ -98,9 +98,13 @@ def test_default_text_uncommented_examples_are_valid():
     # "# key = value" and "# [motion]" are the commented-out settings; uncomment them all.
     setting = re.compile(r"^# (\[motion\]|[a-z_]+ = .*)$")
     lines = [setting.sub(r"\1", line) for line in DEFAULT_SCENARIO_TEXT.splitlines()]
-    sc = loads("\n".join(lines))
+    # motion.max_speed_rpm's example has an effect only on a ramp (kind = "constant" refuses it).
+    with pytest.raises(ScenarioError) as e:
+        loads("\n".join(lines))
+    assert e.value.key == "motion.max_speed_rpm" and 'motion.kind = "ramp"' in str(e.value)
+    sc = loads("\n".join(lines), ["motion.kind=ramp"])
     assert sc["motion"] == {
-        "kind": "constant",
+        "kind": "ramp",
         "speed_rpm": 0.0,
         "amplitude_deg": 0.0,
         "frequency_hz": 0.0,
@@ -482,7 +486,10 @@ def test_schema_is_consistent():
     for f in SCHEMA:
         if f.optional:
             assert f.absent and f.example is not None, f.name
-            assert loads("", [(f.section, f.key, f.example)])[f.section][f.key] == f.example
+            # motion.max_speed_rpm acts on a ramp only (rdc.scenario.rules.EFFECTS)
+            acting = ["motion.kind=ramp"] if f.name == "motion.max_speed_rpm" else []
+            sc = loads("", [*acting, (f.section, f.key, f.example)])
+            assert sc[f.section][f.key] == f.example
         assert f.meaning.endswith("."), f.name
     assert scenario.Field is type(SCHEMA[0])
 

@@ -171,12 +171,22 @@ def plant_params(
 
 
 def plant_from_scenario(plant_section):
-    """The ``PLANT_DTYPE`` record of a resolved scenario's ``[plant]`` section."""
+    """The ``PLANT_DTYPE`` record of a resolved scenario's ``[plant]`` section.
+
+    Parameters
+    ----------
+    plant_section : dict (a resolved scenario's ``[plant]``)
+    """
     return plant_params(**{name: plant_section[name] for name in PLANT_DTYPE.names})
 
 
 def is_rigid(params):
-    """True when ``params`` selects the rigid (one-mass) model (``load_inertia_kgm2 == 0``)."""
+    """True when ``params`` selects the rigid (one-mass) model (``load_inertia_kgm2 == 0``).
+
+    Parameters
+    ----------
+    params : PLANT_DTYPE record
+    """
     return float(params["load_inertia_kgm2"]) == 0.0
 
 
@@ -351,7 +361,13 @@ def _step_rigid_free(phi, gamma, x, u0, u2):
 
 @njit(cache=True)
 def clip_current(iq_ref, i_max):
-    """Clip a current reference to ``[-i_max, +i_max]`` [A]."""
+    """Clip a current reference to ``[-i_max, +i_max]`` [A].
+
+    Parameters
+    ----------
+    iq_ref, i_max : float (i_max > 0)
+        The current reference and its limit [A].
+    """
     if iq_ref > i_max:
         return i_max
     if iq_ref < -i_max:
@@ -459,7 +475,18 @@ def advance_interval(x, phis, gammas, i, substeps, iq_ref, t_d, coulomb_nm, i_ma
     Why: slicing ``phis[i]`` and passing arrays to a non-inlined function costs numba a
     reference-count increment and decrement per array (~55 ns of the default loop's
     ~110 ns plant time); the common case (rigid, no Coulomb friction, moving) needs
-    neither."""
+    neither.
+
+    Parameters
+    ----------
+    x : ndarray of float64 (the plant state, advanced in place)
+    phis, gammas : ndarray of float64 (the ZOH matrices of each interval of the period)
+    i : int (the interval)
+    substeps : int >= 1 (sub-steps of the interval: Coulomb friction)
+    iq_ref, t_d, coulomb_nm, i_max : float
+        Current reference [A], disturbance torque [Nm], Coulomb friction (>= 0) [Nm] and
+        current limit (> 0) [A].
+    """
     if coulomb_nm == 0.0 and phis[i, THETA_L, THETA_L] == 0.0:
         u0 = clip_current(iq_ref, i_max)
         for _ in range(substeps):
@@ -483,7 +510,13 @@ def advance_interval(x, phis, gammas, i, substeps, iq_ref, t_d, coulomb_nm, i_ma
 
 @njit(cache=True)
 def shaft_torque(x, params):
-    """Shaft torque motor -> load, ``k (theta_m - theta_l) + c (w_m - w_l)`` [Nm]; 0 if rigid."""
+    """Shaft torque motor -> load, ``k (theta_m - theta_l) + c (w_m - w_l)`` [Nm]; 0 if rigid.
+
+    Parameters
+    ----------
+    x : ndarray of float64 (the plant state)
+    params : PLANT_DTYPE record
+    """
     if params["load_inertia_kgm2"] == 0.0:
         return 0.0
     return params["shaft_stiffness_nm_per_rad"] * (x[THETA_M] - x[THETA_L]) + params[
@@ -532,7 +565,15 @@ def motor_accel(x, params, t_d, coulomb_nm):
 
 @njit(cache=True)
 def load_accel(x, params, t_d, coulomb_nm):
-    """Instantaneous load acceleration ``dw_l/dt`` [rad/s^2]; the motor's if rigid."""
+    """Instantaneous load acceleration ``dw_l/dt`` [rad/s^2]; the motor's if rigid.
+
+    Parameters
+    ----------
+    x : ndarray of float64 (the plant state)
+    params : PLANT_DTYPE record
+    t_d, coulomb_nm : float
+        Disturbance torque and Coulomb friction (>= 0) [Nm].
+    """
     if params["load_inertia_kgm2"] == 0.0:
         return motor_accel(x, params, t_d, coulomb_nm)
     return (shaft_torque(x, params) + t_d) / params["load_inertia_kgm2"]
