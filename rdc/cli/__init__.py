@@ -42,6 +42,7 @@ def main(argv=None):
         return EXIT_OK
     except Interrupted as e:
         out = getattr(args, "out", None)
-        kept = f"; {out} left as it was" if out else ""
+        note = getattr(e, "note", None)  # what the command leaves, when not "as it was"
+        kept = f"; {note}" if note else f"; {out} left as it was" if out else ""
         print(f"rdc-emu: {e.args[0]}: stopped, temporary output removed{kept}", file=sys.stderr)
         return 128 + e.signum

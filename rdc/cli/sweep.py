@@ -1,6 +1,7 @@
 """``rdc-emu sweep``: every scenario of a sweep file (``rdc.exec.sweep``) into a resumable
 store, on all cores or a Dask cluster; or one row's complete scenario."""
 
+import os
 import sys
 import time
 
@@ -40,10 +41,10 @@ def _check(args):
 
     def check(s):
         sweep = load_sweep(args.target)
-        if args.firmware_c is not None and (args.workers or args.scheduler):
+        if args.firmware_c is not None and (args.workers is not None or args.scheduler is not None):
             raise SweepError(
-                "--workers" if args.workers else "--scheduler",
-                args.workers or args.scheduler,
+                "--workers" if args.workers is not None else "--scheduler",
+                args.workers if args.workers is not None else args.scheduler,
                 "absent with --firmware-c",
                 "--firmware-c runs on the local process pool only (the library is in this "
                 "machine's cache and each run forks its own child process)",
@@ -57,7 +58,8 @@ def run(args):
     """``rdc-emu sweep SWEEP.toml --out DIR`` or ``rdc-emu sweep DIR --scenario INDEX``."""
     from rdc.cli import options
     from rdc.errors import SweepError
-    from rdc.exec.sweep import print_scenario, run_sweep
+    from rdc.exec.sweep import check_run, print_scenario, run_sweep
+    from rdc.io.output import refuse_inputs_inside
     from rdc.sim.pool import cores
 
     if args.index is not None:
@@ -67,15 +69,20 @@ def run(args):
     if out is None:
         raise SweepError("--out", None, "an output directory for the sweep")
     # --out is the sweep's own resumable store (rdc.exec.sweep.open_store), not an output set
+    # the sweep file, its base scenario and the C sources: the store's --force deletes it
+    refuse_inputs_inside(out, [args.target, *(args.firmware_c or [])])
     s = options.setup(args, _check(args), load=False, out=False)
     sweep = s.checked
+    if sweep.base_path:  # relative to the sweep file
+        refuse_inputs_inside(out, [os.path.join(os.path.dirname(args.target), sweep.base_path)])
     if s.firmware is not None:
         sweep.firmware = s.firmware
+    check_run(sweep, workers, scheduler, args.yes)  # refusals before the line below
     where = (
         f"Dask scheduler {scheduler}"
-        if scheduler
+        if scheduler is not None
         else f"a local Dask cluster of {workers} workers"
-        if workers
+        if workers is not None
         else f"{cores()} local processes"
     )
     print(

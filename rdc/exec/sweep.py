@@ -19,7 +19,13 @@ Same sweep, same bits: a scenario depends only on the sweep and its index
 identical metrics (``wall_s`` aside).
 """
 
+import os
+import shutil
+import tempfile
+from contextlib import ExitStack, contextmanager
+
 from rdc import scenario as scn
+from rdc.errors import Interrupted
 from rdc.exec.sweep_plot import default_figure
 from rdc.exec.sweep_run import sweep_rows
 from rdc.exec.sweep_spec import MAX_SCENARIOS, SweepError, validate_all
@@ -27,13 +33,15 @@ from rdc.exec.sweep_store import (
     batch_path,
     batches,
     finished,
+    locked,
     open_store,
+    plan_store,
     sweep_from_dir,
     write_results,
 )
-from rdc.io.output import write_json
+from rdc.io.output import OLD_PREFIX, TMP_PREFIX, remove_stale, write_json
 from rdc.progress import Progress
-from rdc.sim.pool import run_jobs
+from rdc.sim.pool import cores, run_jobs
 
 INSTALL_CLUSTER = "pip install 'rdc-emu[cluster]' (dask[distributed])"
 
@@ -59,14 +67,14 @@ def _require_distributed(flag, value):
         ) from None
 
 
-def _dask_client(scheduler, workers):
+def _dask_client(scheduler, workers, scratch=None):
     # distributed is optional (rdc-emu[cluster]) and slow to import
     from distributed import Client, LocalCluster
 
     if scheduler:
         try:
             return Client(scheduler, timeout="10s"), None
-        except (OSError, TimeoutError, ValueError) as e:
+        except (OSError, TimeoutError, ValueError, TypeError) as e:
             raise SweepError(
                 "--scheduler",
                 scheduler,
@@ -79,38 +87,91 @@ def _dask_client(scheduler, workers):
         processes=True,
         host="127.0.0.1",
         dashboard_address=None,
+        local_directory=scratch,
     )
     return Client(cluster), cluster
 
 
-def _run_dask(sweep, todo, on_done, scheduler=None, workers=None, client=None):
+def _run_dask(sweep, todo, on_done, client):
     # distributed is optional (rdc-emu[cluster]) and slow to import
     from distributed import as_completed
 
-    own = client is None
-    cluster = None
-    if own:
-        client, cluster = _dask_client(scheduler, workers)
-    try:
-        futs = {
-            client.submit(_run_batch, sweep, s, e, pure=False, retries=3, key=f"batch-{s}-{e}"): (
-                s,
-                e,
-            )
-            for s, e in todo
-        }
-        for fut in as_completed(futs):
-            on_done(futs[fut], fut.result())
-    finally:
-        if own:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+    futs = {
+        client.submit(_run_batch, sweep, s, e, pure=False, retries=3, key=f"batch-{s}-{e}"): (
+            s,
+            e,
+        )
+        for s, e in todo
+    }
+    for fut in as_completed(futs):
+        on_done(futs[fut], fut.result())
 
 
 # --------------------------------------------------------------------------------------
 # The command
 # --------------------------------------------------------------------------------------
+
+
+def check_run(sweep, workers=None, scheduler=None, yes=False, client=None):
+    """Refuse (SweepError, exit 2) the settings ``run_sweep`` cannot honour, before
+    anything is started or written: too many scenarios without ``yes``, ``workers``
+    outside 1..this machine's cores for a local cluster (1..1024 with a scheduler), an
+    empty or ``tls://`` scheduler address, Dask not installed.
+
+    Parameters
+    ----------
+    sweep : rdc.exec.sweep_spec.Sweep
+    workers : int in 1..cores, optional
+        Dask LocalCluster processes.
+    scheduler : str, optional
+        A Dask scheduler's address (``tcp://HOST:PORT``).
+    yes : bool
+        Allow more than ``MAX_SCENARIOS`` scenarios.
+    client : distributed.Client, optional
+        A connected Dask client (then ``workers`` and ``scheduler`` are not used).
+    """
+    if sweep.count > MAX_SCENARIOS and not yes:
+        raise SweepError(
+            "sweep",
+            sweep.count,
+            f"at most {MAX_SCENARIOS} scenarios without --yes",
+            f"has {sweep.count} scenarios; more than {MAX_SCENARIOS} need --yes",
+        )
+    if scheduler is not None:
+        allowed = "the address of a running Dask scheduler (tcp://HOST:PORT)"
+        if not isinstance(scheduler, str) or not scheduler.strip():
+            raise SweepError("--scheduler", scheduler, allowed)
+        if scheduler.strip().lower().startswith("tls://"):
+            raise SweepError(
+                "--scheduler",
+                scheduler,
+                allowed,
+                "is a tls:// address, which needs TLS certificates that rdc-emu sweep does "
+                "not take; give a tcp:// address, or pass a connected distributed.Client "
+                "to rdc.exec.sweep.run_sweep",
+            )
+    if workers is not None:
+        top = 1024 if scheduler else cores()
+        if not (isinstance(workers, int) and not isinstance(workers, bool) and 1 <= workers):
+            raise SweepError("--workers", workers, f"an integer in 1..{top}")
+        if workers > top:
+            raise SweepError(
+                "--workers",
+                workers,
+                f"an integer in 1..{top}",
+                f"must be an integer in 1..{top}: a local cluster runs on this machine's "
+                f"{top} cores (more workers only wait for them); use --scheduler for more",
+            )
+    if client is None and (scheduler or workers):
+        _require_distributed("--scheduler" if scheduler else "--workers", scheduler or workers)
+
+
+def _stopped_note(out, done, count):
+    """What an interrupted sweep leaves in ``out`` (the command line's one line)."""
+    return (
+        f"{out} keeps the {done} of {count} scenarios finished so far: the same command "
+        "resumes the sweep"
+    )
 
 
 def run_sweep(
@@ -128,14 +189,17 @@ def run_sweep(
 
     ``processes``: local worker processes (default: all cores); ``workers`` / ``scheduler``
     / ``client``: run on Dask instead (a LocalCluster of ``workers`` processes, an existing
-    scheduler's address, or a connected ``distributed.Client``).
+    scheduler's address, or a connected ``distributed.Client``).  Everything that can be
+    refused (``check_run``, the scenarios, the store, the scheduler's connection) is
+    checked before ``out`` is touched; a store replaced with ``force`` is only deleted once
+    the new sweep has finished (on an error or an interrupt before, it is put back).
 
     Parameters
     ----------
     sweep : rdc.exec.sweep_spec.Sweep
     out : str or pathlib.Path
         The sweep directory (``rdc.exec.sweep_store``).
-    workers : int in 1..1024, optional
+    workers : int in 1..cores, optional
         Dask LocalCluster processes.
     scheduler : str, optional
         A Dask scheduler's address.
@@ -150,45 +214,74 @@ def run_sweep(
     processes : int >= 1, optional
         Local worker processes (default: all cores).
     """
-    if sweep.count > MAX_SCENARIOS and not yes:
-        raise SweepError(
-            "sweep",
-            sweep.count,
-            f"at most {MAX_SCENARIOS} scenarios without --yes",
-            f"has {sweep.count} scenarios; more than {MAX_SCENARIOS} need --yes",
-        )
-    if workers is not None and not (isinstance(workers, int) and 1 <= workers <= 1024):
-        raise SweepError("--workers", workers, "an integer in 1..1024")
-    if client is None and (scheduler or workers):
-        _require_distributed("--scheduler" if scheduler else "--workers", scheduler or workers)
+    check_run(sweep, workers, scheduler, yes, client)
     validate_all(sweep)
-    open_store(out, sweep, force=force)
-    done = finished(out, sweep.count)
-    todo = [b for b in batches(sweep.count) if b not in done]
-    rows = [r for rs in done.values() for r in rs]
-    bar = Progress(sweep.count, "scenario", progress, initial=len(rows), desc="sweep")
+    plan = plan_store(out, sweep, force=force)
+    dest = os.path.abspath(os.fspath(out))
+    parent = os.path.dirname(dest)
+    os.makedirs(parent, exist_ok=True)
+    remove_stale(parent)
+    with ExitStack() as stack:
+        dask = client is not None or bool(scheduler or workers)
+        if dask and client is None:
+            # the local cluster's scratch (worker directories) in a temporary of ours
+            scratch = None
+            if not scheduler:
+                scratch = tempfile.mkdtemp(prefix=f"{TMP_PREFIX}{os.getpid()}-", dir=parent)
+                stack.callback(shutil.rmtree, scratch, ignore_errors=True)
+            client, cluster = _dask_client(scheduler, workers, scratch)
+            if cluster is not None:
+                stack.callback(cluster.close)
+            stack.callback(client.close)
+        aside = stack.enter_context(_replacing(dest, parent)) if plan == "replace" else None
+        open_store(out, sweep, plan="new" if aside is not None else plan)
+        done = finished(out, sweep.count)
+        todo = [b for b in batches(sweep.count) if b not in done]
+        rows = [r for rs in done.values() for r in rs]
+        try:
+            with Progress(
+                sweep.count, "scenario", progress, initial=len(rows), desc="sweep"
+            ) as bar:
 
-    def on_done(b, batch_rows):
-        write_json(batch_path(out, *b), batch_rows, indent=1)
-        rows.extend(batch_rows)
-        bar.update(len(batch_rows))
+                def on_done(b, batch_rows):
+                    write_json(batch_path(out, *b), batch_rows, indent=1)
+                    rows.extend(batch_rows)
+                    bar.update(len(batch_rows))
 
-    try:
-        if todo:
-            if client is not None or scheduler or workers:
-                _run_dask(sweep, todo, on_done, scheduler, workers, client)
-            else:
-                run_jobs(
-                    _run_batch,
-                    [(sweep, *b) for b in todo],
-                    lambda job, r: on_done(job[1:], r),
-                    processes,
-                )
-    finally:
-        bar.close()
-    table = write_results(out, sweep, rows)
-    default_figure(out, sweep, table)
+                if todo and dask:
+                    _run_dask(sweep, todo, on_done, client)
+                elif todo:
+                    run_jobs(
+                        _run_batch,
+                        [(sweep, *b) for b in todo],
+                        lambda job, r: on_done(job[1:], r),
+                        processes,
+                    )
+            with locked(out):
+                table = write_results(out, sweep, rows)
+                default_figure(out, sweep, table)
+        except Interrupted as e:
+            if aside is None:
+                e.note = _stopped_note(out, len(rows), sweep.count)
+            raise
     return table
+
+
+@contextmanager
+def _replacing(dest, parent):
+    """Move the old store ``dest`` aside for the duration; deleted when the body
+    succeeds, put back (the new one removed) when it fails or is interrupted."""
+    old_root = tempfile.mkdtemp(prefix=f"{OLD_PREFIX}{os.getpid()}-", dir=parent)
+    aside = os.path.join(old_root, "old")
+    os.rename(dest, aside)
+    try:
+        yield aside
+    except BaseException:
+        shutil.rmtree(dest, ignore_errors=True)
+        os.rename(aside, dest)
+        shutil.rmtree(old_root, ignore_errors=True)
+        raise
+    shutil.rmtree(old_root, ignore_errors=True)
 
 
 def print_scenario(out, index):

@@ -6,10 +6,13 @@
 """
 
 import csv
+import fcntl
 import json
 import math
 import os
 import shutil
+import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 from firmware_model._jit_cache import source_hash
@@ -18,7 +21,7 @@ from rdc.exec.sweep_parse import loads_sweep
 from rdc.exec.sweep_run import selected_columns
 from rdc.exec.sweep_spec import SweepError
 from rdc.fmt import csv_cell
-from rdc.io.output import check_out_dir, write_atomic, write_json
+from rdc.io.output import check_out_dir, umask, write_atomic, write_json
 
 MARKER = ".rdc-emu-sweep"
 
@@ -77,9 +80,32 @@ def _describe(sweep):
     return d
 
 
-def open_store(out, sweep, force=False):
-    """Create ``out`` for ``sweep`` or check that it holds this same sweep (resume): True
-    when created, False to resume.
+# What differs between two sweeps, by sweep.json key, in words
+_CHANGES = (
+    ("base", "base scenario file"),
+    ("base_sha256", "base scenario's content"),
+    ("samples", "samples"),
+    ("seed", "seed"),
+    ("metrics", "metrics"),
+    ("set", "[set] values"),
+    ("axes", "axes"),
+    ("count", "scenario count"),
+    ("firmware_c", "C firmware (--firmware-c)"),
+    ("ranges", "ranges setting"),
+)
+
+
+def _changes(old, sweep):
+    """What of ``sweep`` differs from the sweep described by ``old`` (sweep.json), in words."""
+    new = sweep.describe()
+    found = [what for key, what in _CHANGES if old.get(key) != new.get(key)]
+    return ", ".join(found) or "scenarios"
+
+
+def plan_store(out, sweep, force=False):
+    """What running ``sweep`` into ``out`` does, checked before anything is changed:
+    ``"new"`` (create the store), ``"resume"`` (it holds this same sweep from this code) or
+    ``"replace"`` (``force``: it holds something else); SweepError (exit 2) when refused.
 
     Parameters
     ----------
@@ -94,42 +120,88 @@ def open_store(out, sweep, force=False):
     check_out_dir(out, force=True)
     out = Path(out)
     meta = out / "sweep.json"
-    if out.is_dir() and any(out.iterdir()):
-        old = None
-        if (out / MARKER).exists() and meta.exists():
-            try:
-                old = json.loads(meta.read_text())
-            except (OSError, ValueError):
-                old = None
-        same = old is not None and old.get("fingerprint") == sweep.fingerprint()
-        if same and old.get("code") == code_hash():
-            return False  # resume
-        if same and not force:
-            raise SweepError(
-                "--out",
-                str(out),
-                "a directory holding this sweep run by this same code (to resume)",
-                f"holds this sweep's batches from other code (rdc-emu {old.get('version')}, "
-                f"sources {old.get('code')}; now {__version__}, {code_hash()}): resuming would "
-                "mix rows of two versions; use another --out, or --force to start it again",
-            )
-        if not same and not force:
-            what = (
-                f"holds a different sweep ({old.get('source')}, {old.get('count')} scenarios)"
-                if old is not None
-                else "is not empty and holds no sweep of rdc-emu"
-            )
-            raise SweepError(
-                "--out",
-                str(out),
-                "an empty or new directory, or one holding this same sweep (to resume)",
-                f"{what}; use another --out or --force to replace it",
-            )
+    if not (out.is_dir() and any(out.iterdir())):
+        return "new"
+    old = None
+    if (out / MARKER).exists() and meta.exists():
+        try:
+            old = json.loads(meta.read_text())
+        except (OSError, ValueError):
+            old = None
+        if not isinstance(old, dict):
+            old = None
+    same = old is not None and old.get("fingerprint") == sweep.fingerprint()
+    if same and old.get("code") == code_hash():
+        return "resume"
+    if same and not force:
+        raise SweepError(
+            "--out",
+            str(out),
+            "a directory holding this sweep run by this same code (to resume)",
+            f"holds this sweep's batches from other code (rdc-emu {old.get('version')}, "
+            f"sources {old.get('code')}; now {__version__}, {code_hash()}): resuming would "
+            "mix rows of two versions; use another --out, or --force to start it again",
+        )
+    if not same and not force:
+        what = (
+            f"holds a different sweep ({old.get('source')}, {old.get('count')} scenarios; "
+            f"this one differs in its {_changes(old, sweep)})"
+            if old is not None
+            else "is not empty and holds no sweep of rdc-emu"
+        )
+        raise SweepError(
+            "--out",
+            str(out),
+            "an empty or new directory, or one holding this same sweep (to resume)",
+            f"{what}; use another --out or --force to replace it",
+        )
+    return "replace"
+
+
+def open_store(out, sweep, force=False, plan=None):
+    """Create ``out`` for ``sweep`` or check that it holds this same sweep (resume): True
+    when created, False to resume.
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        The sweep directory.
+    sweep : rdc.exec.sweep_spec.Sweep
+    force : bool
+        Replace a directory holding another sweep, or this sweep from other code.
+    plan : str, optional
+        ``plan_store``'s answer, when already asked (a ``"replace"`` whose old store the
+        caller has moved aside creates the store afresh).
+    """
+    plan = plan_store(out, sweep, force) if plan is None else plan
+    if plan == "resume":
+        return False
+    out = Path(out)
+    if plan == "replace" and out.exists():
         shutil.rmtree(out)
     (out / "batches").mkdir(parents=True, exist_ok=True)
     (out / MARKER).write_text("sweep\n")
-    write_json(meta, _describe(sweep), indent=1)
+    write_json(out / "sweep.json", _describe(sweep), indent=1)
     return True
+
+
+@contextmanager
+def locked(out):
+    """Hold the sweep directory ``out``'s lock (``flock`` on the directory itself) for the
+    duration: two sweeps finishing together in one directory write its results files one
+    after the other.
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        The sweep directory (existing).
+    """
+    fd = os.open(out, os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # releases the lock
 
 
 def finished(out, count):
@@ -198,9 +270,15 @@ def write_results(out, sweep, rows):
     import pyarrow.parquet as pq  # (pyarrow: as above)
 
     table = pa.Table.from_pylist([{c: r.get(c) for c in cols} for r in rows])
-    tmp = Path(out) / ".results.parquet.tmp"
-    pq.write_table(table, tmp)
-    os.replace(tmp, Path(out) / "results.parquet")
+    fd, tmp = tempfile.mkstemp(prefix=".results.parquet.", suffix=".tmp", dir=out)
+    try:
+        os.fchmod(fd, 0o666 & ~umask())  # as open() would create it (mkstemp's is 0600)
+        with os.fdopen(fd, "wb") as f:
+            pq.write_table(table, f)
+        os.replace(tmp, Path(out) / "results.parquet")
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
     return table
 
 
@@ -220,7 +298,18 @@ def read_results(out):
         raise SweepError(
             "DIR", str(out), "a finished sweep directory (results.parquet)", "holds no results"
         )
-    return pq.read_table(p)
+    import pyarrow as pa  # (pyarrow: as above)
+
+    try:
+        return pq.read_table(p)
+    except (OSError, pa.ArrowException) as e:
+        raise SweepError(
+            "DIR",
+            str(out),
+            "a finished sweep directory (results.parquet)",
+            f"has a results.parquet that cannot be read ({e}); run the sweep again into it "
+            "(its batches are kept) to write it anew",
+        ) from None
 
 
 def sweep_from_dir(out):
@@ -238,4 +327,14 @@ def sweep_from_dir(out):
         raise SweepError(
             "DIR", str(out), "a sweep directory (with sweep.json)", "holds no sweep.json"
         ) from None
-    return loads_sweep(d["file_text"], source=d["source"], base_text=d["base_text"])
+    if not isinstance(d, dict) or not isinstance(d.get("file_text"), str):
+        raise SweepError(
+            "DIR",
+            str(out),
+            "a sweep directory (with the sweep.json rdc-emu sweep wrote)",
+            "has a sweep.json without the sweep's text (file_text): not written by rdc-emu "
+            "sweep, or edited",
+        )
+    source = d.get("source") if isinstance(d.get("source"), str) else str(meta)
+    base = d.get("base_text") if isinstance(d.get("base_text"), str) else None
+    return loads_sweep(d["file_text"], source=source, base_text=base)

@@ -50,7 +50,11 @@ def signals_raise():
     """Turn SIGINT and SIGTERM into :class:`Interrupted` for the duration.
 
     Only the first signal raises; later ones are ignored, so the cleanup that the exception
-    triggers (removing a temporary output directory) is not itself interrupted.
+    triggers (removing a temporary output directory) is not itself interrupted.  The
+    interrupt wins wherever it lands: when it raised inside code whose own cleanup then
+    failed with another exception (``zipfile`` refuses to close an archive whose member
+    was being written: a ValueError), that exception is replaced by the
+    :class:`Interrupted`, so the command still exits ``128 + signum`` with one line.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -66,6 +70,12 @@ def signals_raise():
     old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
+    except Interrupted:
+        raise
+    except BaseException as e:
+        if fired:  # the signal's Interrupted was masked by a failing cleanup
+            raise Interrupted(fired[0]) from e
+        raise
     finally:
         for s, h in old.items():
             signal.signal(s, h)
@@ -160,10 +170,11 @@ def check_out_dir(out_dir, force=False):
         )
 
 
-def _umask():
-    umask = os.umask(0)
-    os.umask(umask)
-    return umask
+def umask():
+    """This process's umask (the mode bits new files do not get)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def _pid_alive(pid):
@@ -233,7 +244,7 @@ def output_dir(out_dir, command, force=False, keep_nested=True):
         yield tmp
         with open(os.path.join(tmp, MARKER), "w") as f:
             f.write(f"{command}\n")
-        os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes it 0700; a normal directory's mode
+        os.chmod(tmp, 0o777 & ~umask())  # mkdtemp makes it 0700; a normal directory's mode
         _swap_in(tmp, dest, parent, keep_nested)
     finally:
         if os.path.lexists(tmp):
@@ -343,7 +354,7 @@ def write_atomic(path, write):
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        os.fchmod(fd, 0o666 & ~_umask())  # as open() would create it (mkstemp's is 0600)
+        os.fchmod(fd, 0o666 & ~umask())  # as open() would create it (mkstemp's is 0600)
         with os.fdopen(fd, "w", newline="") as f:
             write(f)
             f.flush()

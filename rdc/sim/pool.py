@@ -6,11 +6,22 @@ guard); spawned otherwise.  A fresh pool per call: its workers run the code and 
 state of the moment of the call (a pool kept between calls ran what had been patched or
 reloaded since, and saved only ~25 ms a call).  On an error or an interrupt the workers
 are terminated at once, so nothing of the call runs on after it.
+
+The workers die with their parent, even when it is killed outright (SIGKILL: Linux's
+``PR_SET_PDEATHSIG``, as ``rdc.sil.child`` does for the firmware's child), and they leave
+signals to it: SIGINT (Ctrl-C reaches the whole process group) is ignored in a worker and
+SIGTERM kills it at once, so an interrupted command prints its one line and no worker's
+traceback.
 """
 
+import ctypes
 import multiprocessing as mp
 import os
+import signal
+import sys
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+PR_SET_PDEATHSIG = 1  # <sys/prctl.h>
 
 
 def cores():
@@ -19,6 +30,20 @@ def cores():
         return len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover - not Linux
         return os.cpu_count() or 1
+
+
+def _init_worker(parent):
+    """A worker's set-up: killed by the kernel when the parent dies, signals as the
+    module docstring says."""
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(None).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+        except (OSError, AttributeError):  # pragma: no cover - no prctl
+            pass
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(1)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def _terminate(pool):
@@ -42,7 +67,9 @@ def run_jobs(fn, jobs, on_done, processes=None):
             on_done(job, fn(*job))
         return
     ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
-    pool = ProcessPoolExecutor(max_workers=n, mp_context=ctx)
+    pool = ProcessPoolExecutor(
+        max_workers=n, mp_context=ctx, initializer=_init_worker, initargs=(os.getpid(),)
+    )
     try:
         pending = {pool.submit(fn, *job): job for job in jobs}
         while pending:
