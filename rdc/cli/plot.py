@@ -1,5 +1,6 @@
 """``rdc-emu plot``: a figure (PNG) of a metric of a finished sweep (``rdc.exec.sweep_plot``)."""
 
+import os
 from pathlib import Path
 
 # rdc.exec.sweep_plot.AGGREGATIONS (that module loads numpy: not imported for --help)
@@ -73,6 +74,24 @@ def run(args):
     parts = [metric, x, y, *where, agg if agg != "mean" else None, f"bins{bins}" if bins else None]
     tag = "-".join(str(k) for k in parts if k).replace(".", "_").replace("=", "_").replace("/", "_")
     path = Path(png) if png else Path(out) / f"plot-{tag}.png"
-    p = plot_results(sweep, table, metric, x, y, where, agg, path, bins=bins)
+    if not os.access(path.resolve().parent, os.W_OK) or (
+        path.exists() and not os.access(path, os.W_OK)
+    ):
+        raise SweepError(
+            "--png",
+            str(path),
+            "a .png file in a directory this user may write",
+            f"cannot be written ({path.resolve().parent} or the file is read-only); give "
+            "--png a file in a writable directory",
+        )
+    try:
+        p = plot_results(sweep, table, metric, x, y, where, agg, path, bins=bins)
+    except OSError as e:  # the check above cannot see everything (root, read-only mounts)
+        raise SweepError(
+            "--png",
+            str(path),
+            "a .png file in a directory this user may write",
+            f"cannot be written ({e.strerror or e}); give --png a file in a writable directory",
+        ) from None
     print(f"rdc-emu plot -> {p}")
     return 0

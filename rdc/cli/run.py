@@ -49,6 +49,12 @@ def run(args):
     from rdc.io.summary import print_table, simulate_scenario, write_run
 
     paths = args.scenario
+    if args.cflags and args.firmware_c is None:
+        raise ScenarioError(
+            "--cflags",
+            args.cflags,
+            "absent without --firmware-c (the flags are for compiling its C sources)",
+        )
     several = len(paths) > 1 or (len(paths) == 1 and os.path.isdir(paths[0]))
     if args.firmware_c is not None:
         if several:

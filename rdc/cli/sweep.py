@@ -66,6 +66,12 @@ def run(args):
         sys.stdout.write(print_scenario(args.target, args.index))
         return 0
     out, workers, scheduler = args.out, args.workers, args.scheduler
+    if args.cflags and args.firmware_c is None:
+        raise SweepError(
+            "--cflags",
+            args.cflags,
+            "absent without --firmware-c (the flags are for compiling its C sources)",
+        )
     if out is None:
         raise SweepError("--out", None, "an output directory for the sweep")
     # --out is the sweep's own resumable store (rdc.exec.sweep.open_store), not an output set

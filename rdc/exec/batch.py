@@ -74,7 +74,7 @@ def run_files(paths, out_dir, overrides, reference, force=False, keep_going=Fals
     stems = {}
     for f in files:
         stem = Path(f).stem
-        if stem == MARKER or stem.startswith((".rdc-tmp-", ".rdc-old-")):
+        if stem in (MARKER, "summary.csv") or stem.startswith((".rdc-tmp-", ".rdc-old-")):
             raise scn.ScenarioError(
                 "scenario",
                 f,

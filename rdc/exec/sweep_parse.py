@@ -126,6 +126,13 @@ def _axis(key, spec):
     a, b = _pair(key, form, spec[form], fld)
     if form in GRID_KINDS:
         n = spec.get("n")
+        if n is None:
+            raise _missing(
+                f"axes.{key}",
+                f"an integer n in 2..{MAX_POINTS}",
+                f"axes.{key} has no n: a {form} axis needs n, the number of points, an "
+                f"integer in 2..{MAX_POINTS} (ends included)",
+            )
         if not (isinstance(n, int) and not isinstance(n, bool)) or not 2 <= n <= MAX_POINTS:
             raise SweepError(
                 f"axes.{key}",
@@ -268,12 +275,11 @@ def _resolve(raw, source, base_dir, base_text=None):
             )
     if any(a.random for a in axes) and not samples_given:
         first = next(a for a in axes if a.random)
-        raise SweepError(
+        raise _missing(
             "sweep.samples",
-            None,
             "an integer >= 1",
-            f"is required with random axes ({first.key} is {first.kind}); set "
-            "sweep.samples, the draws per grid point",
+            f"sweep.samples is missing: it is required with random axes ({first.key} is "
+            f"{first.kind}); set sweep.samples, the draws per grid point",
         )
     sweep = Sweep(
         base_text=base_text,
@@ -287,6 +293,14 @@ def _resolve(raw, source, base_dir, base_text=None):
         ranges=ranges,
     )
     return sweep
+
+
+def _missing(key, allowed, message):
+    """A SweepError about ``key`` that has no value to show (absent, or text that is not a
+    file): its message is ``message`` alone, not ``key = value: reason``."""
+    e = SweepError(key, None, allowed, message)
+    e.args = (message,)
+    return e
 
 
 def loads_sweep(text, source="<string>", base_dir=".", base_text=None):
@@ -317,6 +331,9 @@ def loads_sweep(text, source="<string>", base_dir=".", base_text=None):
     try:
         raw = tomllib.loads(text.removeprefix("\ufeff"))
     except (tomllib.TOMLDecodeError, RecursionError, ValueError) as e:
+        if source == "<string>":  # text, not a file: no name to show
+            msg = f"the sweep text is not valid TOML ({e})"
+            raise _missing("file", "valid TOML", msg) from None
         raise SweepError("file", source, "valid TOML", f"is not valid TOML ({e})") from None
     sweep = _resolve(raw, source, base_dir, base_text)
     sweep.text = text
