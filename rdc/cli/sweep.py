@@ -59,6 +59,7 @@ def run(args):
     from rdc.cli import options
     from rdc.errors import SweepError
     from rdc.exec.sweep import check_run, print_scenario, run_sweep
+    from rdc.exec.sweep_store import plan_store
     from rdc.io.output import refuse_inputs_inside
     from rdc.sim.pool import cores
 
@@ -83,7 +84,9 @@ def run(args):
         refuse_inputs_inside(out, [os.path.join(os.path.dirname(args.target), sweep.base_path)])
     if s.firmware is not None:
         sweep.firmware = s.firmware
-    check_run(sweep, workers, scheduler, args.yes)  # refusals before the line below
+    # refusals before the line below (run_sweep checks them again)
+    check_run(sweep, workers, scheduler, args.yes)
+    plan_store(out, sweep, force=args.force)
     where = (
         f"Dask scheduler {scheduler}"
         if scheduler is not None
