@@ -172,23 +172,88 @@ def _wait_for_temporary(proc, parent, timeout=120):
     raise AssertionError("no temporary directory appeared")
 
 
+def _signal_at(monkeypatch, owner, name, sig, nth):
+    """Send ``sig`` to this process from within the ``nth`` call of ``owner.name``, just
+    before the real call: the interrupt lands at that point, whatever the timing."""
+    real = getattr(owner, name)
+    calls = []
+
+    def wrapper(*a, **k):
+        calls.append(1)
+        if len(calls) == nth:
+            os.kill(os.getpid(), sig)
+        return real(*a, **k)
+
+    monkeypatch.setattr(owner, name, wrapper)
+    return calls
+
+
 @pytest.mark.parametrize(
-    "sig, code, when",
+    "sig, code, where, nth",
     [
-        (signal.SIGTERM, 143, "writing"),
-        (signal.SIGINT, 130, "writing"),
-        (signal.SIGINT, 130, "start"),
+        (signal.SIGTERM, 143, "write_array", 1),
+        (signal.SIGTERM, 143, "write_array", 5),
+        (signal.SIGINT, 130, "write_array", 3),
+        # the member's close: zipfile then refuses to close the archive (a ValueError)
+        (signal.SIGTERM, 143, "member_close", 1),
+        (signal.SIGINT, 130, "member_close", 7),
+        (signal.SIGTERM, 143, "savefig", 1),
+        (signal.SIGTERM, 143, "write_atomic", 1),
     ],
 )
-def test_signal_cleans_up_and_exits_with_one_line(tmp_path, sig, code, when):
+def test_signal_while_writing_cleans_up_and_exits_with_one_line(
+    tmp_path, capsys, monkeypatch, sig, code, where, nth
+):
+    import zipfile
+
+    import matplotlib.figure
+    import numpy.lib.format
+
+    import rdc.io.output
+
     out = tmp_path / "out"
     assert main(["run", "--out", str(out), *SHORT, "--set", "run.record=false"]) == 0
-    if when == "writing":
-        proc = _start_run(out)
-        _wait_for_temporary(proc, tmp_path)
-    else:  # importing or simulating 3600 s (half a minute or more)
-        proc = _start_run(out, "--set", "run.duration_s=3600", "--set", "run.record=false")
-        time.sleep(2.0)
+    capsys.readouterr()
+    owner, name = {
+        "write_array": (numpy.lib.format, "write_array"),
+        "member_close": (zipfile._ZipWriteFile, "close"),
+        "savefig": (matplotlib.figure.Figure, "savefig"),
+        "write_atomic": (rdc.io.output, "write_atomic"),
+    }[where]
+    calls = _signal_at(monkeypatch, owner, name, sig, nth)
+    rc = main(["run", "--out", str(out), *SHORT, "--set", "run.record=true"])
+    err = capsys.readouterr().err
+    assert len(calls) >= nth  # the interrupt came where it was meant to
+    assert rc == code, err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert signal.Signals(sig).name in err
+    assert _temporaries(tmp_path) == []
+    # the old set is untouched
+    assert sorted(os.listdir(out)) == [".rdc-emu", "summary.json"]
+
+
+def _wait_for_handlers(proc, timeout=120):
+    """Wait until ``proc`` catches SIGTERM (its SigCgt mask in /proc): the command line's
+    handlers are installed (Python catches SIGINT from the start, SIGTERM only then)."""
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        with open(f"/proc/{proc.pid}/status") as f:
+            cgt = next(int(line.split()[1], 16) for line in f if line.startswith("SigCgt:"))
+        if cgt >> (signal.SIGTERM - 1) & 1:
+            return
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.005)
+    raise AssertionError("the command never installed its signal handlers")
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_signal_cleans_up_and_exits_with_one_line(tmp_path, sig, code):
+    out = tmp_path / "out"
+    assert main(["run", "--out", str(out), *SHORT, "--set", "run.record=false"]) == 0
+    # in the command (importing or simulating 3600 s, half a minute or more): sent once
+    # the command's handlers are in place (rdc.io.output.signals_raise), not after a guess
+    proc = _start_run(out, "--set", "run.duration_s=3600", "--set", "run.record=false")
+    _wait_for_handlers(proc)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == code, err
