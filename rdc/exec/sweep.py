@@ -11,8 +11,14 @@ The output directory is a resumable store::
 Batches are fixed by the scenario count alone (not by the number of workers), so a
 sweep killed at any point (Ctrl-C, SIGKILL, a lost Dask worker) and run again skips the
 batches on disk and completes the rest: no index is lost or duplicated, and the results
-files only ever appear complete (written to a temporary name and renamed).  A different
-sweep in an existing directory is an error (``--force`` replaces it).
+files only ever appear complete (written to a temporary name and renamed, under the
+store's lock: two runs finishing together write them one after the other).  A different
+sweep in an existing directory is an error (``--force`` replaces it: the old store is moved
+aside and deleted only once the new sweep has finished; an error or an interrupt before
+puts it back).  Everything that can be refused (the settings, the scenarios, the store, the
+scheduler's connection) is checked before the directory is touched; an interrupted sweep
+keeps its finished batches (the same command resumes it).  A local Dask cluster keeps its
+scratch (worker directories) in a temporary directory of ours beside the store.
 
 Same sweep, same bits: a scenario depends only on the sweep and its index
 (:mod:`rdc.exec.sweep_spec`), so local, Dask, resumed and one-by-one ``rdc-emu run`` give
