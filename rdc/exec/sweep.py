@@ -27,7 +27,9 @@ identical metrics (``wall_s`` aside).
 
 import os
 import shutil
+import signal
 import tempfile
+import threading
 from contextlib import ExitStack, contextmanager
 
 from rdc import scenario as scn
@@ -279,15 +281,31 @@ def _replacing(dest, parent):
     succeeds, put back (the new one removed) when it fails or is interrupted."""
     old_root = tempfile.mkdtemp(prefix=f"{OLD_PREFIX}{os.getpid()}-", dir=parent)
     aside = os.path.join(old_root, "old")
-    os.rename(dest, aside)
+    with _signals_held():
+        os.rename(dest, aside)
     try:
         yield aside
     except BaseException:
-        shutil.rmtree(dest, ignore_errors=True)
-        os.rename(aside, dest)
+        with _signals_held():  # a second Ctrl-C must not leave the old store aside
+            shutil.rmtree(dest, ignore_errors=True)
+            os.rename(aside, dest)
         shutil.rmtree(old_root, ignore_errors=True)
         raise
     shutil.rmtree(old_root, ignore_errors=True)
+
+
+@contextmanager
+def _signals_held():
+    """SIGINT and SIGTERM held back for the duration (main thread; delivered after)."""
+    sigs = {signal.SIGINT, signal.SIGTERM}
+    main = threading.current_thread() is threading.main_thread()
+    if main:
+        signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
+    try:
+        yield
+    finally:
+        if main:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, sigs)
 
 
 def print_scenario(out, index):
