@@ -101,6 +101,15 @@ ERROR_ORDERS = tuple(range(1, 11))
 INSTANT_TOLERANCE = 1e-9
 # Linear interpolation of the carrier needs at least this many samples per carrier period.
 MIN_SAMPLES_PER_CARRIER = 8
+# The bounds of a capture (as the scenario reader's 1 MiB): a file of at most
+# MAX_CAPTURE_BYTES, at most MAX_CAPTURE_SAMPLES rows (samples per channel), and at most
+# MAX_CAPTURE_ISRS firmware ISRs over its span (the resampled ADC codes and the register
+# trace are allocated for them: 1e6 ISRs are about 0.3 GB).
+MAX_CAPTURE_BYTES = 2**30
+MAX_CAPTURE_SAMPLES = 10_000_000
+MAX_CAPTURE_ISRS = 1_000_000
+# A CSV capture's line is at most this long (a file without line breaks is not a capture).
+MAX_CAPTURE_LINE = 2**16
 
 # --------------------------------------------------------------------------------------
 # The paper's claims (rdc.analysis.paper; tests/test_paper.py)

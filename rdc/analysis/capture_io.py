@@ -17,11 +17,14 @@ and a reference angle (encoder: mechanical angle [rad]).  Formats (by file exten
 import io
 import math
 import os
+import warnings
 import wave
+import zipfile
 
 import numpy as np
 
 from rdc.analysis.signals import wrap
+from rdc.config import MAX_CAPTURE_BYTES, MAX_CAPTURE_LINE, MAX_CAPTURE_SAMPLES
 from rdc.io.mdf_capture import read_mdf_columns, write_mdf_capture
 from rdc.io.output import check_out_dir, output_dir, refuse_inputs_inside
 from rdc.scenario import ScenarioError
@@ -56,7 +59,10 @@ def capture_path(cap):
 
 
 def parse_map(text):
-    """``"sin=A,cos=B"`` -> ``{"sin": "A", "cos": "B"}`` (capture column -> file name)."""
+    """``"sin=A,cos=B"`` -> ``{"sin": "A", "cos": "B"}`` (capture column -> file name).
+    ScenarioError ``--map`` for a name given twice (``sin=A,sin=B``) or two names mapped
+    to one column (``sin=A,cos=A``, or ``sin=cos``: the file's ``cos`` would be read as
+    SIN while the COS stays the file's ``cos``)."""
     out = {}
     for item in filter(None, (text or "").split(",")):
         name, sep, col = item.partition("=")
@@ -65,34 +71,167 @@ def parse_map(text):
             raise ScenarioError(
                 "--map", text, f"NAME=COLUMN pairs, NAME one of {', '.join(COLUMNS)}"
             )
+        if name in out:
+            raise ScenarioError(
+                "--map", text, "each NAME at most once", f"maps {name} twice"
+            )
         out[name] = col.strip()
+    # the column each capture name reads: its mapping, else its own name
+    reads = {}
+    for name in COLUMNS:
+        col = out.get(name, name)
+        if col in reads:
+            other = reads[col]
+            raise ScenarioError(
+                "--map",
+                text,
+                "one file column per capture name",
+                f"{other} and {name} would both read the column {col!r}",
+            )
+        reads[col] = name
     return out
 
 
+def _check_size(path):
+    size = os.path.getsize(path)
+    if size > MAX_CAPTURE_BYTES:
+        raise bad_capture(
+            path,
+            f"is {size} bytes, larger than the {MAX_CAPTURE_BYTES} bytes (1 GiB) a capture may "
+            "be; cut it to the part to analyse",
+        )
+
+
+def _too_many(path, n):
+    many = "more than" if n == "more than" else f"{n}, more than"
+    return bad_capture(
+        path,
+        f"has {many} {MAX_CAPTURE_SAMPLES} samples per channel, the most a capture may "
+        "have; cut it or decimate it",
+    )
+
+
+_DELIMITERS = {";": "semicolons", "\t": "tabs", "|": "vertical bars"}
+
+
+def _delimiter_hint(line):
+    """The reason for a CSV line separated by another character than a comma, or None."""
+    if "," in line:
+        return None
+    for d, name in _DELIMITERS.items():
+        if d in line:
+            return (
+                f"is separated by {name} ({d!r}), not commas; a capture CSV is "
+                "comma-separated with a '.' decimal point (export it so, or convert it)"
+            )
+    return None
+
+
 def _read_csv(path):
+    with open(path, "rb") as f:
+        head = f.read(MAX_CAPTURE_LINE * 2)
+    if not head.strip(b"\xef\xbb\xbf \t\r\n"):
+        raise bad_capture(path, "is empty; a capture CSV has a header row and data rows")
+    if b"\x00" in head:
+        raise bad_capture(path, "is not text (it holds NUL bytes); a capture CSV is text")
+    lines = head.split(b"\n")
+    if len(lines) < 3 and len(head) == MAX_CAPTURE_LINE * 2:
+        raise bad_capture(
+            path, f"has a line longer than {MAX_CAPTURE_LINE} bytes; a capture CSV is text rows"
+        )
     # utf-8-sig: a byte-order mark (spreadsheet and scope exports) is not part of the name
     with open(path, encoding="utf-8-sig") as f:
-        header = [h.strip() for h in f.readline().strip().split(",")]
-        body = f.read()
-    if not body.strip():
+        first = f.readline().strip()
+        header = [h.strip() for h in first.split(",")]
+        hint = _delimiter_hint(first)
+        if hint and len(header) == 1:
+            raise bad_capture(path, hint)
+        dup = sorted({h for h in header if header.count(h) > 1})
+        if dup:
+            raise bad_capture(
+                path, f"has the column name {dup[0]!r} more than once in its header {first!r}"
+            )
+        if "" in header:
+            raise bad_capture(path, f"has an empty column name in its header {first!r}")
+        try:
+            with warnings.catch_warnings():  # no data rows: refused below, not a warning
+                warnings.simplefilter("ignore", UserWarning)
+                data = np.loadtxt(f, delimiter=",", ndmin=2, max_rows=MAX_CAPTURE_SAMPLES + 1)
+        except ValueError as e:
+            f.seek(0)
+            f.readline()
+            hint = _delimiter_hint(f.readline(MAX_CAPTURE_LINE))
+            raise bad_capture(path, hint or f"has a row that is not numbers ({e})") from None
+        except UnicodeDecodeError as e:
+            raise bad_capture(path, f"is not UTF-8 text ({e.reason} at byte {e.start})") from None
+    if data.size == 0:
         raise bad_capture(path, "has a header but no data rows")
-    try:
-        data = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2)
-    except ValueError as e:
-        raise bad_capture(path, f"has a row that is not numbers ({e})") from None
+    if data.shape[0] > MAX_CAPTURE_SAMPLES:
+        raise _too_many(path, "more than")
     if data.shape[1] != len(header):
         raise bad_capture(path, f"has {data.shape[1]} columns but a header of {len(header)} names")
     return {h: data[:, i] for i, h in enumerate(header)}
 
 
+def _npz_column(path, name, a):
+    """A NPZ array as float64 values: real numbers of at least 16 bits, one axis."""
+    kind = a.dtype.kind
+    if kind in "mM":
+        raise bad_capture(
+            path,
+            f"array {name!r} is {a.dtype} (dates or durations); save the time in seconds "
+            "as float64",
+        )
+    if kind not in "fiu" or (kind in "iu" and a.dtype.itemsize < 2) or a.dtype.itemsize > 8:
+        raise bad_capture(
+            path,
+            f"array {name!r} is {a.dtype}; a capture's arrays are real numbers (float, or "
+            "integers of 16 bits or more), not booleans, bytes, strings or complex values",
+        )
+    if sum(d > 1 for d in a.shape) > 1:
+        raise bad_capture(path, f"array {name!r} has the shape {a.shape}; one axis is needed")
+    return np.asarray(a, float).ravel()
+
+
+def _read_npz(path):
+    try:
+        z = np.load(path)  # allow_pickle=False: a pickle or object array is refused
+    except ValueError as e:
+        raise bad_capture(path, f"cannot be read ({e}; pickled data is not a capture)") from None
+    if not isinstance(z, np.lib.npyio.NpzFile):
+        raise bad_capture(path, "is a single NumPy array, not an .npz archive of named arrays")
+    with z:
+        total = sum(i.file_size for i in z.zip.infolist())
+        if total > MAX_CAPTURE_BYTES:
+            raise bad_capture(
+                path,
+                f"holds {total} bytes uncompressed, more than the {MAX_CAPTURE_BYTES} bytes "
+                "(1 GiB) a capture may be",
+            )
+        cols = {}
+        for k in z.files:
+            try:
+                a = z[k]
+            except ValueError as e:
+                raise bad_capture(
+                    path, f"array {k!r} cannot be read ({e}; object arrays are not a capture)"
+                ) from None
+            cols[k] = _npz_column(path, k, a)
+            if cols[k].size > MAX_CAPTURE_SAMPLES:
+                raise _too_many(path, cols[k].size)
+    return cols
+
+
 def _read_wav(path, scale):
     with wave.open(str(path), "rb") as w:
         nch, width, rate, n = w.getnchannels(), w.getsampwidth(), w.getframerate(), w.getnframes()
+        if not 2 <= nch <= 4:
+            raise bad_capture(
+                path, f"has {nch} channels; a WAV capture has 2-4 (sin, cos, excitation, angle)"
+            )
+        if n > MAX_CAPTURE_SAMPLES:
+            raise _too_many(path, n)
         raw = w.readframes(n)
-    if not 2 <= nch <= 4:
-        raise bad_capture(
-            path, f"has {nch} channels; a WAV capture has 2-4 (sin, cos, excitation, angle)"
-        )
     if width == 3:
         b = np.frombuffer(raw, np.uint8).reshape(-1, 3)
         x = (
@@ -115,8 +254,11 @@ def _read_wav(path, scale):
 def read_capture(path, mapping=None, scale=1.0):
     """The capture's columns as float64 arrays: ``t``, ``sin``, ``cos`` and, when present,
     ``excitation``, ``angle``.  ScenarioError ``capture`` naming the problem: unknown
-    format, missing column, different lengths, NaN or infinite values, time not strictly
-    increasing, fewer than 2 samples."""
+    format, a file larger than ``MAX_CAPTURE_BYTES`` or with more than
+    ``MAX_CAPTURE_SAMPLES`` rows (``rdc.config``), an empty CSV, a CSV separated by
+    another character than a comma, a column name twice, an NPZ of pickled data, object,
+    boolean, 8-bit, string, complex or date arrays, missing column, different lengths, NaN
+    or infinite values, time not strictly increasing, fewer than 2 samples."""
     mapping = dict(mapping or {})
     if not (isinstance(scale, int | float) and math.isfinite(scale) and scale > 0):
         raise ScenarioError("--scale", scale, "a finite number > 0 [V per unit]")
@@ -124,11 +266,11 @@ def read_capture(path, mapping=None, scale=1.0):
     if not os.path.isfile(path):
         raise bad_capture(path, "is not a readable file")
     try:
+        _check_size(path)
         if ext == ".csv":
             cols, scaled = _read_csv(path), False
         elif ext == ".npz":
-            with np.load(path) as z:
-                cols, scaled = {k: np.asarray(z[k], float).ravel() for k in z.files}, False
+            cols, scaled = _read_npz(path), False
         elif ext == ".mf4":
             cols, scaled = read_mdf_columns(path, mapping), False
         elif ext == ".wav":
@@ -136,7 +278,7 @@ def read_capture(path, mapping=None, scale=1.0):
             mapping = {}
         else:
             raise bad_capture(path, "has an unknown format; use .csv, .npz, .mf4 or .wav")
-    except (OSError, EOFError, wave.Error, KeyError) as e:
+    except (OSError, EOFError, wave.Error, KeyError, zipfile.BadZipFile) as e:
         raise bad_capture(path, f"cannot be read ({e})") from None
     out = {}
     for name in COLUMNS:
@@ -147,6 +289,8 @@ def read_capture(path, mapping=None, scale=1.0):
             have = ", ".join(sorted(cols)) or "none"
             raise bad_capture(path, f"has no column {col!r} ({name}); columns: {have} (see --map)")
     n = out["t"].size
+    if n > MAX_CAPTURE_SAMPLES:
+        raise _too_many(path, n)
     for name, a in out.items():
         if a.size != n:
             raise bad_capture(path, f"column {name} has {a.size} values, t has {n}")

@@ -21,7 +21,7 @@ from numba import njit
 from firmware_model.params import sample_offset
 from rdc.analysis.capture_io import bad_capture, capture_path
 from rdc.analysis.signals import fit_sine
-from rdc.config import INSTANT_TOLERANCE, MIN_SAMPLES_PER_CARRIER
+from rdc.config import INSTANT_TOLERANCE, MAX_CAPTURE_ISRS, MIN_SAMPLES_PER_CARRIER
 from rdc.sim.adc import adc_code
 
 
@@ -72,10 +72,12 @@ def _check_rate(t, ti, cfg, path="capture"):
     (linear interpolation of the carrier would be meaningless), unless it holds every
     sample instant of the firmware (then nothing is interpolated).  Both comparisons allow
     float rounding: a capture at exactly 8 samples per period is accepted however its
-    times were written."""
+    times were written.  ``ti`` None: the capture cannot hold them (too few samples)."""
     rate = (t.size - 1) / (t[-1] - t[0])
     need = MIN_SAMPLES_PER_CARRIER * cfg.excitation_hz
-    if rate < need * (1.0 - 1e-9) and not _holds_instants(t, ti, _instant_tolerance(cfg)):
+    if rate < need * (1.0 - 1e-9) and (
+        ti is None or not _holds_instants(t, ti, _instant_tolerance(cfg))
+    ):
         raise bad_capture(
             path,
             f"is sampled at {rate:.4g} S/s, fewer than {MIN_SAMPLES_PER_CARRIER} samples per "
@@ -119,13 +121,23 @@ def firmware_inputs(cap, sc, compiled):
     # (instants within the tolerance of the capture's end count as inside it)
     n_isr = int(math.floor((t[-1] + _instant_tolerance(cfg) - t_origin - offs.max()) / T)) + 1
     tol = _instant_tolerance(cfg)
-    while n_isr > 0 and sample_instants(cfg, n_isr, t_origin)[-1].max() > t[-1] + tol:
+    # the last ISR's instants, one scalar each: nothing of size n_isr is allocated yet
+    while n_isr > 0 and (t_origin + (n_isr - 1) * T + offs).max() > t[-1] + tol:
         n_isr -= 1
     if n_isr < 1:
         raise bad_capture(
             capture_path(cap),
             f"is too short for one ISR: it spans {t[-1] - t[0]:.4g} s, one ISR's samples "
             f"need {T + offs.max():.4g} s from the carrier origin at {t_origin:.6g} s",
+        )
+    if t.size < n_isr * offs.size:
+        # too few samples to hold every instant: the rate decides, before any allocation
+        _check_rate(t, None, cfg, capture_path(cap))
+    if n_isr > MAX_CAPTURE_ISRS:
+        raise bad_capture(
+            capture_path(cap),
+            f"spans {t[-1] - t[0]:.6g} s, {n_isr} ISRs at {cfg.isr_hz:g} Hz, more than the "
+            f"{MAX_CAPTURE_ISRS} a capture may run (is its time in seconds?); cut it",
         )
     ti = sample_instants(cfg, n_isr, t_origin)
     _check_rate(t, ti, cfg, capture_path(cap))
