@@ -29,6 +29,7 @@ import numpy as np
 from firmware_model.runner import run_firmware
 from rdc import scenario as scn
 from rdc.analysis.capture import settle_s, trace_from_registers
+from rdc.analysis.capture_io import capture_path
 from rdc.analysis.capture_resample import firmware_inputs, sample_offsets
 from rdc.analysis.signals import remove_mean_angle
 from rdc.config import ARCMIN_PER_RAD_STATS as ARCMIN
@@ -200,16 +201,63 @@ def _refuse_clipped(compiled, adc_sin, adc_cos, regs, capture):
         )
 
 
+CLIPPED_FRACTION = 0.01
+
+
+def _refuse_clipped_capture(cap):
+    """A capture clipped before the ADC (a scope's or amplifier's range) has flat tops at
+    the channel's extreme values, not ADC codes at a rail: refuse it (exit 2) as a clipped
+    calibration run is, when more than ``CLIPPED_FRACTION`` of the SIN or COS samples sit
+    exactly at the channel's maximum or minimum (an unclipped signal reaches them at
+    isolated samples: its envelope peaks once per turn)."""
+    for name in ("sin", "cos"):
+        v = np.asarray(cap[name])
+        flat = int(np.count_nonzero(v == v.max()) + np.count_nonzero(v == v.min()))
+        if flat > CLIPPED_FRACTION * v.size:
+            raise scn.ScenarioError(
+                "capture",
+                capture_path(cap),
+                "a capture whose SIN and COS are not clipped",
+                f"has {flat} of its {v.size} {name} samples at exactly its maximum "
+                f"{v.max():.6g} or minimum {v.min():.6g}: the signal is clipped (flat tops) and "
+                "an ellipse fit of it is wrong; capture it within the instrument's range",
+            )
+
+
+def _fit_or_refuse(x, y, capture):
+    """:func:`fit_ellipse` of the envelopes, or ScenarioError (exit 2) when they do not
+    trace an ellipse (a SIN or COS missing or constant: the conic is singular)."""
+    try:
+        with np.errstate(all="ignore"):
+            fit = fit_ellipse(x, y)
+        ok = all(math.isfinite(v) for v in fit.values()) and fit["amp_sin"] > 0
+    except (np.linalg.LinAlgError, ValueError, ZeroDivisionError):
+        ok = False
+    if not ok:
+        raise scn.ScenarioError(
+            "capture" if capture is not None else "scenario",
+            "the calibration run",
+            "demodulated SIN and COS envelopes that trace an ellipse",
+            f"has envelopes that do not (sin_res spans {np.ptp(x) if x.size else 0:.3g} FS, "
+            f"cos_res {np.ptp(y) if y.size else 0:.3g} FS peak to peak): a SIN or COS signal "
+            "is missing or constant (resolver.fault, an open winding, no excitation, a "
+            "signal too small for the ADC); nothing to calibrate",
+        )
+    return fit
+
+
 def estimate(sc, capture=None):
     """The calibration of a resolved scenario (or capture): ``(fit, settings, data)`` with
     the ellipse fit, the ``[firmware]`` settings to apply and the measured run."""
+    if capture is not None:
+        _refuse_clipped_capture(capture)
     data = measure(sc, capture)
     compiled, trace, regs, adc_sin, adc_cos, skip = data
     rows = np.asarray(trace["t"]) >= trace["t"][0] + skip
     _refuse_clipped(compiled, adc_sin[rows], adc_cos[rows], regs[rows], capture)
     x = regs["sin_res"][rows] / 2.0**31
     y = regs["cos_res"][rows] / 2.0**31
-    fit = fit_ellipse(x, y)
+    fit = _fit_or_refuse(x, y, capture)
     cfg = compiled.config
     phase = carrier_phase(adc_sin[rows], adc_cos[rows], x, y, cfg, np.flatnonzero(rows))
     scale = 1.0

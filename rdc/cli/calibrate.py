@@ -29,6 +29,37 @@ def add_parser(sub, parents):
     p.set_defaults(func=run)
 
 
+CAPTURE_ONLY = "a capture (--capture FILE); remove it or give the capture"
+
+
+def _refuse_ignored(args, sc):
+    """``--map``/``--scale`` without ``--capture``, and the settings calibrate sets itself
+    (the run's length and recording, ``[motion]``, ``[command]``, ``[disturbance]``):
+    ScenarioError (exit 2) naming them, not silently ignored."""
+    from rdc.errors import ScenarioError
+    from rdc.scenario.ignored import IGNORED_KEYS, refuse_ignored
+    from rdc.scenario.schema import FIELDS
+
+    if args.capture is None:
+        if args.map:
+            raise ScenarioError(
+                "--map", args.map, "--capture FILE", reason=f"applies only to {CAPTURE_ONLY}"
+            )
+        if args.scale != 1.0:
+            raise ScenarioError(
+                "--scale", args.scale, "--capture FILE", reason=f"applies only to {CAPTURE_ONLY}"
+            )
+    why = (
+        "it reads the motion from the capture"
+        if args.capture is not None
+        else "it runs its own slow constant-speed turns"
+    )
+    refuse_ignored(sc, IGNORED_KEYS["calibrate"], "calibrate", why)
+    for section in ("motion", "command", "disturbance"):
+        names = [f"{section}.{k}" for k in FIELDS[section]]
+        refuse_ignored(sc, names, "calibrate", why)
+
+
 def _check(args):
     """Read the capture (if any) and load the scenario calibrated on: ``(sc, capture)``."""
     from rdc import scenario as scn
@@ -36,6 +67,7 @@ def _check(args):
 
     def check(s):
         path, ovr = args.scenario, s.overrides
+        _refuse_ignored(args, s.scenario)
         if args.capture is not None:
             from rdc.analysis.capture_io import parse_map, read_capture, refuse_input_inside
 

@@ -2,7 +2,8 @@
 sets them anyway.
 
 ``bode`` and ``tune`` choose each dwell's length and recording, ``datasheet`` each
-measurement's, ``vectors`` records every register of every ISR: a scenario that sets those
+measurement's, ``calibrate`` its run's (and its motion), ``vectors`` records every register
+of every ISR: a scenario that sets those
 keys to other than their defaults would be silently ignored, so it is refused (exit 2)
 naming the key.
 """
@@ -14,6 +15,7 @@ IGNORED_KEYS = {
     "vectors": ("run.decimate", "run.record"),
     "bode": ("run.duration_s", "run.decimate", "run.record"),
     "datasheet": ("run.duration_s", "run.decimate", "run.record"),
+    "calibrate": ("run.duration_s", "run.decimate", "run.record"),
 }
 
 
