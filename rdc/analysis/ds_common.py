@@ -45,13 +45,20 @@ QUICK = Plan(turn_s=0.25, seeds=2, bode_points=7, rate_tol=0.02, hold_s=0.01, wi
 
 _IGNORED_RUN = IGNORED_KEYS["datasheet"]
 
+# The datasheet measures a converter, not a noise floor: the SIN/COS amplitude
+# (resolver.ratio x resolver.excitation_v) must be at least this many times the noise's rms
+# (20 dB).  Below it every trial faults (a maximum tracking rate of 0 rps) and the
+# bandwidth's peaking is the noise's.
+MIN_SIGNAL_TO_NOISE = 10.0
+
 
 def converter_scenario(sc):
     """The scenario the measurements start from: ``sc`` without its stimuli.
 
     Refused (ScenarioError, exit 2) when set: what the datasheet would ignore (the run's
-    length and recording, ``[motion]``, ``[command]``, ``[disturbance]``), a wiring fault
-    and a firmware pole-pair count other than the resolver's.
+    length and recording, ``[motion]``, ``[command]``, ``[disturbance]``), noise above
+    ``MIN_SIGNAL_TO_NOISE``, a wiring fault and a firmware pole-pair count other than the
+    resolver's.
     """
     why = "it sets each measurement's length, recording and motion itself"
     refuse_ignored(sc, _IGNORED_RUN, "datasheet", why)
@@ -65,6 +72,21 @@ def converter_scenario(sc):
     for section in ("command", "disturbance"):
         names = [f"{section}.{k}" for k in FIELDS[section]]
         refuse_ignored(sc, names, "datasheet", "it measures the converter under prescribed motion")
+    rs = sc["resolver"]
+    amplitude = rs["ratio"] * rs["excitation_v"]
+    if rs["noise_v_rms"] > amplitude / MIN_SIGNAL_TO_NOISE:
+        allowed = (
+            f"at most {amplitude / MIN_SIGNAL_TO_NOISE:.6g} V rms for a datasheet (a "
+            f"{MIN_SIGNAL_TO_NOISE:g}th of the SIN/COS amplitude resolver.ratio x "
+            f"resolver.excitation_v = {amplitude:.6g} V: 20 dB signal to noise)"
+        )
+        raise scn.ScenarioError(
+            "resolver.noise_v_rms",
+            rs["noise_v_rms"],
+            allowed,
+            reason=f"must be {allowed}; more drowns the signal (every measurement would "
+            "fault or measure the noise)",
+        )
     if sc["resolver"]["fault"] != "none":
         raise scn.ScenarioError(
             "resolver.fault", sc["resolver"]["fault"], '"none" for a datasheet (a wired converter)'
