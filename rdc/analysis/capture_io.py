@@ -72,9 +72,7 @@ def parse_map(text):
                 "--map", text, f"NAME=COLUMN pairs, NAME one of {', '.join(COLUMNS)}"
             )
         if name in out:
-            raise ScenarioError(
-                "--map", text, "each NAME at most once", f"maps {name} twice"
-            )
+            raise ScenarioError("--map", text, "each NAME at most once", f"maps {name} twice")
         out[name] = col.strip()
     # the column each capture name reads: its mapping, else its own name
     reads = {}

@@ -21,6 +21,12 @@ FW_EST = ("p_est", "v_est")
 VRIPPLE = " rad/s (v_est - omega)"
 
 
+def fault_bits(value):
+    """``0x..`` of a C ISR's fault bits as the 32-bit pattern the firmware wrote (an
+    ``int32_t``: -1 is ``0xffffffff``, not ``0x-1``)."""
+    return f"0x{int(value) & 0xFFFFFFFF:x}"
+
+
 def summarize(result):
     """The summary.json dictionary of a finished run.
 
@@ -183,7 +189,18 @@ def print_table(s, out_dir):
         sat = ", ".join(f"{k}={v}" for k, v in m["saturation"].items())
         rows += [("saturation events", sat), ("faults", ", ".join(m["faults"]) or "none")]
     else:
-        rows.append(("faults (last ISR, any ISR)", f"0x{fw['faults']:x}, 0x{fw['faults_any']:x}"))
+        rows.append(("faults (last ISR, any ISR)", f"{fault_bits(fw['faults'])}, "
+                     f"{fault_bits(fw['faults_any'])}"))  # fmt: skip
+        bad = fw.get("i_cmd_out_of_range", 0)
+        if bad:
+            rows.append(
+                (
+                    "output faults",
+                    f"i_cmd outside Q15 -32768..32767 in {bad} ISRs from ISR "
+                    f"{fw['first_i_cmd_out_of_range_isr']} (clipped to the current limit: "
+                    "the metrics above are the clip's)",
+                )
+            )
     w = max(len(r[0]) for r in rows)
     print(f"rdc-emu run{'' if fw is None else ' --firmware-c'} -> {out_dir}/")
     for k, v in rows:

@@ -9,6 +9,7 @@ import tomllib
 from rdc.fmt import type_name as _type_name
 from rdc.scenario.reader import MAX_DIGITS, allowed_for, parse_toml, read_text
 from rdc.scenario.schema import ScenarioError
+from rdc.scenario.structure import check_structure
 
 __all__ = ["apply_overrides", "overlay_overrides", "parse_override"]
 
@@ -140,7 +141,8 @@ def overlay_overrides(paths):
     ------
     ScenarioError
         As :func:`rdc.scenario.reader.read_text` and :func:`rdc.scenario.reader.parse_toml`;
-        the name of a top-level entry that is not a table.
+        the name of a top-level entry that is not a table; an unknown section or key
+        (:func:`rdc.scenario.structure.check_structure`, the message naming the file).
     """
     out = []
     for path in paths:
@@ -148,5 +150,12 @@ def overlay_overrides(paths):
         for section, table in raw.items():
             if not isinstance(table, dict):
                 raise ScenarioError(section, table, f"a table [{section}] (in the overlay {path})")
+        try:
+            check_structure(raw)  # an unknown section or key: the message names the file
+        except ScenarioError as e:
+            raise ScenarioError(
+                e.key, e.value, e.allowed, f"{e.reason} (in the overlay {path})"
+            ) from None
+        for section, table in raw.items():
             out += [(section, k, v) for k, v in table.items()]
     return out

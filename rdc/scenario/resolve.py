@@ -12,7 +12,6 @@
 
 from __future__ import annotations
 
-import difflib
 import math
 
 from rdc.fmt import fmt_value as _fmt_value
@@ -20,7 +19,9 @@ from rdc.fmt import type_name as _type_name
 from rdc.scenario.overrides import apply_overrides, overlay_overrides
 from rdc.scenario.reader import parse_toml, read_text
 from rdc.scenario.rules import RULES
-from rdc.scenario.schema import FIELDS, SCHEMA, SECTIONS, ScenarioError
+from rdc.scenario.schema import FIELDS, SECTIONS, ScenarioError
+from rdc.scenario.structure import check_structure as _check_structure
+from rdc.scenario.structure import suggest
 
 __all__ = [
     "check_value",
@@ -32,72 +33,6 @@ __all__ = [
     "resolve",
     "suggest",
 ]
-
-
-def suggest(word, candidates):
-    """The closest of ``candidates`` to ``word`` (for "did you mean"), or None.
-
-    Parameters
-    ----------
-    word : str
-        The unknown name.
-    candidates : iterable of str
-        The valid names.
-
-    Returns
-    -------
-    str or None
-        ``difflib.get_close_matches`` at cutoff 0.6, the best one.
-    """
-    m = difflib.get_close_matches(word, list(candidates), n=1, cutoff=0.6)
-    return m[0] if m else None
-
-
-def _unknown_key(section, key, value):
-    keys = FIELDS[section]
-    allowed = f"a key of [{section}]: " + ", ".join(keys)
-    hint = suggest(key, keys)
-    if hint is not None:
-        hint = f"{section}.{hint}"
-    else:
-        elsewhere = [f.name for f in SCHEMA if f.key == key]
-        if not elsewhere:
-            elsewhere = [f"{s}.{k}" for s in SECTIONS for k in [suggest(key, FIELDS[s])] if k]
-        hint = elsewhere[0] if elsewhere else None
-    dym = f" (did you mean {hint}?)" if hint else ""
-    return ScenarioError(
-        f"{section}.{key}", value, allowed, f"unknown key{dym}; allowed: {allowed}"
-    )
-
-
-def _check_structure(raw):
-    """Unknown sections, non-table sections and unknown keys, in file order."""
-    for name, table in raw.items():
-        if name not in FIELDS:
-            allowed = "one of the sections " + ", ".join(f"[{s}]" for s in SECTIONS)
-            if not isinstance(table, dict):
-                owners = [f.name for f in SCHEMA if f.key == name]
-                if owners:
-                    raise ScenarioError(
-                        name,
-                        table,
-                        allowed,
-                        f"a key outside any section (did you mean {owners[0]}, under "
-                        f"[{owners[0].split('.')[0]}]?); allowed at top level: {allowed}",
-                    )
-            hint = suggest(name, SECTIONS)
-            dym = f" (did you mean [{hint}]?)" if hint else ""
-            raise ScenarioError(name, table, allowed, f"unknown section{dym}; allowed: {allowed}")
-        if not isinstance(table, dict):
-            raise ScenarioError(
-                name,
-                table,
-                f"a table [{name}]",
-                f"must be a table [{name}], not {_type_name(table)}",
-            )
-        for key, value in table.items():
-            if key not in FIELDS[name]:
-                raise _unknown_key(name, key, value)
 
 
 def check_value(field, v):

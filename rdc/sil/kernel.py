@@ -65,8 +65,16 @@ SIL_LOOP_DTYPE = np.dtype(
         ("n_estimates", np.int64),  # ISRs that reported has_estimates = 1
         ("faults", np.int64),  # faults of the latest ISR
         ("faults_or", np.int64),  # OR of every ISR's faults
+        ("i_cmd_out_of_range", np.int64),  # ISRs whose i_cmd is outside Q15 (I_CMD_MIN..MAX)
+        ("first_out_of_range", np.int64),  # the first of them (valid when any)
     ]
 )
+# The Q15 range of ``rdc_sil_out.i_cmd`` (32767 = +plant.current_limit_a).  A value outside
+# it is an output fault of the firmware: it is still applied (the current loop clips the
+# reference to plant.current_limit_a, as before), counted and reported in summary.json's
+# ``firmware_c.i_cmd_out_of_range`` and the run's table, so that a run whose command was
+# clipped is not mistaken for a good one (its overshoot, settling, ... are the clip's).
+I_CMD_MIN, I_CMD_MAX = -32768, 32767
 # The SIL trace: the model's columns up to v_est (the plant's, the command, the
 # estimates); a_est, td_est and err are firmware registers the ABI does not carry.
 SIL_COLUMNS = TRACE_COLUMNS[: C_V_EST + 1]
@@ -176,6 +184,10 @@ def _run_c_isr(k, keep, row, t_rec, t_ev, fw, adc_s, adc_c, cfg, loop, scales, c
     sil.counter[INDEX] = k  # read by the parent if the ISR never returns
     call_isr(sil.fn, sil.state, sil.inp.ctypes.data, sil.out.ctypes.data)
     ls = sil.lstate[0]
+    if so.i_cmd < I_CMD_MIN or so.i_cmd > I_CMD_MAX:
+        if ls.i_cmd_out_of_range == 0:
+            ls.first_out_of_range = k
+        ls.i_cmd_out_of_range += 1
     i_cmd = so.i_cmd * scales.cur_a
     ls.faults = so.faults
     ls.faults_or |= so.faults

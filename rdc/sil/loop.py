@@ -206,6 +206,11 @@ def simulate_c(model, firmware, progress=None):
             "isrs_with_estimates": int(ls["n_estimates"]),
             "faults": int(ls["faults"]),
             "faults_any": int(ls["faults_or"]),
+            # output faults: i_cmd outside Q15 (rdc.sil.kernel.I_CMD_MIN..I_CMD_MAX)
+            "i_cmd_out_of_range": int(ls["i_cmd_out_of_range"]),
+            "first_i_cmd_out_of_range_isr": (
+                int(ls["first_out_of_range"]) if ls["i_cmd_out_of_range"] else None
+            ),
         },
     }
     return sim.Result(model, cols, None, None, out["wall_s"], extra, m)
