@@ -14,7 +14,6 @@ and a reference angle (encoder: mechanical angle [rad]).  Formats (by file exten
 ``--scale V_PER_UNIT`` multiplies the SIN, COS and excitation values (CSV, NPZ, MF4, WAV).
 """
 
-import io
 import math
 import os
 import warnings
