@@ -29,13 +29,28 @@ def _asammdf(path):
     return asammdf
 
 
+def _values(path, ch, samples):
+    """A channel's physical values as float64: real numbers of at least 16 bits, one value
+    per sample (as an NPZ capture's arrays), else ScenarioError naming the channel."""
+    a = np.asarray(samples)
+    kind = a.dtype.kind
+    if kind not in "fiu" or (kind in "iu" and a.dtype.itemsize < 2) or a.ndim != 1:
+        raise _bad(
+            path,
+            f"has channel {ch!r} of {a.dtype} values (shape {a.shape}); a capture's channels "
+            "are real numbers (float, or integers of 16 bits or more), one per sample",
+        )
+    return np.asarray(a, float)
+
+
 def read_mdf_columns(path, mapping):
     """The capture columns of the MDF4 file ``path`` for ``read_capture``: the mapped
     channels of ``t`` and CHANNELS as float64 arrays (``t`` the time master of ``sin``
     unless mapped), every other channel's name with the value None (named in messages).
     ``mapping``: the ``--map`` (capture name -> channel).  ScenarioError ``capture`` for
     a file asammdf cannot read, a channel name in several groups, a channel sampled on
-    another time base than ``sin``."""
+    another time base than ``sin``, a channel of booleans, bytes, strings, complex values
+    or arrays."""
     asammdf = _asammdf(path)
     try:
         mdf = asammdf.MDF(str(path))
@@ -64,7 +79,7 @@ def read_mdf_columns(path, mapping):
                     f"has channel {ch!r} ({name}) on another time base than "
                     f"{mapping.get('sin', 'sin')!r}; record them in one channel group",
                 )
-            cols[ch] = np.asarray(sig.samples, float)
+            cols[ch] = _values(path, ch, sig.samples)
         if "t" not in mapping:
             cols["t"] = base  # None without sin: read_capture then names the missing sin
         return cols
