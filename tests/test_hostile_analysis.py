@@ -174,9 +174,7 @@ def test_csv_with_a_duplicate_column_name(tmp_path, capsys, out):
 def test_empty_csv(tmp_path, capsys, out):
     _refused(capsys, ["capture", _csv(tmp_path, "")], out, "is empty")
     _refused(capsys, ["capture", _csv(tmp_path, "\n\n", "blank.csv")], out, "is empty")
-    _refused(
-        capsys, ["capture", _csv(tmp_path, "t,sin,cos\n", "h.csv")], out, "header but no data"
-    )
+    _refused(capsys, ["capture", _csv(tmp_path, "t,sin,cos\n", "h.csv")], out, "header but no data")
 
 
 def test_semicolon_and_decimal_comma_csv(tmp_path, capsys, out):

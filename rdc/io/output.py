@@ -372,6 +372,7 @@ def write_json(path, obj, indent=2):
 
     write_atomic(path, write)
 
+
 # Single output files (``rdc-emu export --out FILE``): each written to a temporary beside
 # it and renamed; an existing FILE is refused unless --force.
 
