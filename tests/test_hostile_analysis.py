@@ -188,6 +188,14 @@ def test_semicolon_and_decimal_comma_csv(tmp_path, capsys, out):
     _refused(capsys, ["capture", s], out, "separated by tabs")
 
 
+def test_csv_that_is_not_utf8_or_not_numbers(tmp_path, capsys, out):
+    p = tmp_path / "latin1.csv"
+    p.write_bytes(b"t,sin,cos\n0,0.1,0.2\n1,\xe9,0.2\n")
+    _refused(capsys, ["capture", str(p)], out, "is not UTF-8 text")
+    q = _csv(tmp_path, "t,sin,cos\n0,0.1,0.2\n1,x,0.2\n", "x.csv")
+    _refused(capsys, ["capture", q], out, "has a row that is not numbers")
+
+
 @pytest.mark.parametrize(
     "mapping, words",
     [

@@ -99,8 +99,9 @@ def _check_size(path):
         )
 
 
-def _too_many(path, n):
-    many = "more than" if n == "more than" else f"{n}, more than"
+def _too_many(path, n=None):
+    """The refusal of a capture of ``n`` samples per channel (None: more than the bound)."""
+    many = "more than" if n is None else f"{n}, more than"
     return bad_capture(
         path,
         f"has {many} {MAX_CAPTURE_SAMPLES} samples per channel, the most a capture may "
@@ -136,6 +137,21 @@ def _read_csv(path):
         raise bad_capture(
             path, f"has a line longer than {MAX_CAPTURE_LINE} bytes; a capture CSV is text rows"
         )
+    try:
+        data, header = _parse_csv(path)
+    except UnicodeDecodeError as e:
+        raise bad_capture(path, f"is not UTF-8 text ({e.reason} at byte {e.start})") from None
+    if data.size == 0:
+        raise bad_capture(path, "has a header but no data rows")
+    if data.shape[0] > MAX_CAPTURE_SAMPLES:
+        raise _too_many(path)
+    if data.shape[1] != len(header):
+        raise bad_capture(path, f"has {data.shape[1]} columns but a header of {len(header)} names")
+    return {h: data[:, i] for i, h in enumerate(header)}
+
+
+def _parse_csv(path):
+    """The numbers and the header of a CSV capture (its refusals as ``_read_csv``)."""
     # utf-8-sig: a byte-order mark (spreadsheet and scope exports) is not part of the name
     with open(path, encoding="utf-8-sig") as f:
         first = f.readline().strip()
@@ -154,20 +170,14 @@ def _read_csv(path):
             with warnings.catch_warnings():  # no data rows: refused below, not a warning
                 warnings.simplefilter("ignore", UserWarning)
                 data = np.loadtxt(f, delimiter=",", ndmin=2, max_rows=MAX_CAPTURE_SAMPLES + 1)
+        except UnicodeDecodeError:
+            raise
         except ValueError as e:
             f.seek(0)
             f.readline()
             hint = _delimiter_hint(f.readline(MAX_CAPTURE_LINE))
             raise bad_capture(path, hint or f"has a row that is not numbers ({e})") from None
-        except UnicodeDecodeError as e:
-            raise bad_capture(path, f"is not UTF-8 text ({e.reason} at byte {e.start})") from None
-    if data.size == 0:
-        raise bad_capture(path, "has a header but no data rows")
-    if data.shape[0] > MAX_CAPTURE_SAMPLES:
-        raise _too_many(path, "more than")
-    if data.shape[1] != len(header):
-        raise bad_capture(path, f"has {data.shape[1]} columns but a header of {len(header)} names")
-    return {h: data[:, i] for i, h in enumerate(header)}
+    return data, header
 
 
 def _npz_column(path, name, a):
