@@ -189,8 +189,8 @@ def print_table(s, out_dir):
         sat = ", ".join(f"{k}={v}" for k, v in m["saturation"].items())
         rows += [("saturation events", sat), ("faults", ", ".join(m["faults"]) or "none")]
     else:
-        rows.append(("faults (last ISR, any ISR)", f"{fault_bits(fw['faults'])}, "
-                     f"{fault_bits(fw['faults_any'])}"))  # fmt: skip
+        bits = f"{fault_bits(fw['faults'])}, {fault_bits(fw['faults_any'])}"
+        rows.append(("faults (last ISR, any ISR)", bits))
         bad = fw.get("i_cmd_out_of_range", 0)
         if bad:
             rows.append(
