@@ -7,7 +7,8 @@
 * a text (title, axis label, tick label, legend text, annotation) that is cut by the figure's
   edge;
 * an axis label without a unit in brackets, unless the quantity is dimensionless
-  (``DIMENSIONLESS`` words) or the label says ``[-]``;
+  (``DIMENSIONLESS`` words), the label says ``[-]`` or the axis is categorical (every
+  drawn tick label a word, not a number: a converter's name has no unit);
 * one series (a line label) drawn in different colours in different panels.
 
 ``capture_figures`` (a context manager) collects every figure the product saves, so a test
@@ -100,16 +101,26 @@ def _densify(line, ax, step_px=2.0):
     return pts[inside]
 
 
-def _legend_problems(fig, renderer):
-    out = []
+def _legends(fig):
+    """``(legend, axes whose data it must not cover, name)``: each axes' legend (over its
+    own and its twins' data) and each figure legend (over every axes' data)."""
     for ax in fig.axes:
         leg = ax.get_legend()
-        if leg is None or not leg.get_visible():
+        if leg is not None:
+            # the legend may belong to this axes but cover a twin's data too
+            twins = [a for a in fig.axes if a.bbox.bounds == ax.bbox.bounds]
+            yield leg, twins, f"legend of axes {(ax.get_title() or ax.get_ylabel())!r}"
+    for leg in fig.legends:
+        yield leg, list(fig.axes), "figure legend"
+
+
+def _legend_problems(fig, renderer):
+    out = []
+    for leg, covered, name in _legends(fig):
+        if not leg.get_visible():
             continue
         box = leg.get_window_extent(renderer)
-        # the legend may belong to this axes but cover a twin's data too
-        twins = [a for a in fig.axes if a.bbox.bounds == ax.bbox.bounds]
-        for a in twins:
+        for a in covered:
             for art in [*a.lines, *a.collections]:
                 if (
                     art.get_label().startswith("_")
@@ -127,10 +138,8 @@ def _legend_problems(fig, renderer):
                     & (pts[:, 1] < box.y1)
                 )
                 if hit.any():
-                    title = ax.get_title() or ax.get_ylabel()
                     out.append(
-                        f"legend of axes {title!r} covers {int(hit.sum())} point(s) of "
-                        f"{art.get_label()!r}"
+                        f"{name} covers {int(hit.sum())} point(s) of {art.get_label()!r}"
                     )
     return out
 
@@ -153,6 +162,8 @@ def _texts(fig):
         leg = ax.get_legend()
         if leg is not None:
             yield from leg.get_texts()
+    for leg in fig.legends:
+        yield from leg.get_texts()
     if fig._suptitle is not None:  # noqa: SLF001
         yield fig._suptitle  # noqa: SLF001
     yield from fig.texts
@@ -170,12 +181,26 @@ def _text_problems(fig, renderer):
     return out
 
 
+def _categorical(axis):
+    """Every drawn tick label of ``axis`` is a word (no digit): the axis names categories."""
+    lo, hi = sorted(axis.get_view_interval())
+    texts = [
+        t.label1.get_text()
+        for t in axis.get_major_ticks()
+        if lo <= t.get_loc() <= hi and t.label1.get_visible()
+    ]
+    texts = [t for t in texts if t.strip()]
+    return bool(texts) and not any(ch.isdigit() for t in texts for ch in t)
+
+
 def _unit_problems(fig):
     out = []
     for ax in fig.axes:
         if not ax.get_visible() or not ax.axison:
             continue
-        for label in (ax.get_xlabel(), ax.get_ylabel()):
+        for label, axis in ((ax.get_xlabel(), ax.xaxis), (ax.get_ylabel(), ax.yaxis)):
+            if _categorical(axis):
+                continue
             text = label.strip()
             if not text:
                 continue

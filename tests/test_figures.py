@@ -51,7 +51,7 @@ COMMANDS = {
 
 
 # Work in progress: the figures are being fixed; until then each case must fail (strict).
-FIGURES_FIXED = False
+FIGURES_FIXED = True
 
 
 @pytest.mark.slow

@@ -124,3 +124,38 @@ def margins(f, h, reliable=None):
         _, u = crossing(f, ph, i, -180.0)
         gm = float(-(mag[i] + u * (mag[i + 1] - mag[i])))
     return fc, pm, gm
+
+
+def margin_marks(f, h, reliable=None):
+    """What a Bode figure of an open loop marks: :func:`margins` and the frequencies they
+    are read at.
+
+    Parameters
+    ----------
+    f : array of float > 0
+        Frequencies, increasing [Hz].
+    h : array of complex
+        The open loop at ``f``.
+    reliable : array of bool or None
+        Reliability of each point (as :func:`margins`).
+
+    Returns
+    -------
+    dict
+        ``crossover_hz``, ``phase_margin_deg``, ``gain_margin_db`` (:func:`margins`),
+        ``phase_crossover_hz`` (first fall through -180 deg [Hz]) and ``measured_to_hz``
+        (the highest frequency the margins are read from [Hz]); None where absent.
+    """
+    f, h = np.asarray(f, float), np.asarray(h)
+    end = len(f) if reliable is None else reliable_end(reliable)
+    fc, pm, gm = margins(f, h, reliable)
+    ph = phase_deg(h[:end])
+    idx = np.flatnonzero((ph[:-1] > -180) & (ph[1:] <= -180))
+    f180 = crossing(f[:end], ph, idx[0], -180.0)[0] if idx.size else None
+    return {
+        "crossover_hz": fc,
+        "phase_margin_deg": pm,
+        "gain_margin_db": gm,
+        "phase_crossover_hz": f180,
+        "measured_to_hz": float(f[end - 1]) if end else None,
+    }

@@ -71,6 +71,19 @@ def fmt_or(v, spec=".4g", none="-"):
     return none if v is None else format(v, spec)
 
 
+def _why_absent(key, value, marks):
+    """Why a margin is absent (``-``): no 0 dB or no -180 deg crossing below the highest
+    reliable frequency; empty when it is there."""
+    if value is not None or marks is None or marks["measured_to_hz"] is None:
+        return ""
+    top = f"{marks['measured_to_hz']:.4g} Hz"
+    if key == "gain_margin_db":
+        return f"  (no phase crossover, -180 deg, in the measured range: up to {top})"
+    if key in ("crossover_hz", "phase_margin_deg"):
+        return f"  (no 0 dB crossing in the measured range: up to {top})"
+    return ""
+
+
 def _check(args):
     """The refusals of ``rdc-emu bode`` on the loaded scenario; the frequencies and the
     model's gains."""
@@ -144,9 +157,11 @@ def run(args):
             "mag_db": mg.db(ha).tolist(),
             "phase_deg": mg.phase_deg(ha).tolist(),
         }
+    marks = None
     if response == "velocity-open":
         fc, pm, gm = mg.margins(f, h, ok)
         info.update(crossover_hz=fc, phase_margin_deg=pm, gain_margin_db=gm)
+        marks = mg.margin_marks(f, h, ok)
     if "h2" in r:
         info["td_est_over_td_mag_db"] = mg.db(r["h2"]).tolist()
         info["td_est_over_td_phase_deg"] = mg.phase_deg(r["h2"]).tolist()
@@ -183,11 +198,11 @@ def run(args):
                 w.writerow(row)
         write_json(os.path.join(tmp, "bode.json"), info)
         ylabel = "magnitude [dB]" if response != "stiffness" else "magnitude [dB] (see legend)"
-        bode_plot(f, curves, title, os.path.join(tmp, "bode.png"), ylabel=ylabel)
+        bode_plot(f, curves, title, os.path.join(tmp, "bode.png"), ylabel=ylabel, marks=marks)
     print(f"rdc-emu bode {response} -> {out_dir}/")
     for k in ("minus_3db_hz", "crossover_hz", "phase_margin_deg", "gain_margin_db"):
         if k in info:
-            print(f"  {k:<18} {fmt_or(info[k])}")
+            print(f"  {k:<18} {fmt_or(info[k])}{_why_absent(k, info[k], marks)}")
     n_bad = int((~ok).sum())
     if n_bad:
         print(

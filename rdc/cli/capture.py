@@ -49,7 +49,7 @@ def run(args):
     from rdc.cli import options
     from rdc.errors import ScenarioError
     from rdc.io.output import output_dir, write_json
-    from rdc.io.plots import run_plot
+    from rdc.io.plots import capture_plot
     from rdc.scenario.firmware_map import compile_firmware
 
     path, out_dir = args.file, args.out
@@ -84,12 +84,13 @@ def run(args):
             arrays["reg_" + name] = regs[name]
         np.savez(os.path.join(tmp, "trace.npz"), **arrays)
         write_json(os.path.join(tmp, "summary.json"), summary)
-        plot_trace = dict(trace)
-        if "angle" not in cap:  # nothing to compare with: plot the estimates alone
-            plot_trace["theta"] = trace["p_est"]
-            plot_trace["omega"] = trace["v_est"]
-        run_plot(
-            plot_trace, f"capture {os.path.basename(str(path))}", os.path.join(tmp, "plot.png")
+        capture_plot(
+            trace,
+            regs,
+            f"capture {os.path.basename(str(path))}: firmware {sc['firmware']['rdc']} RDC, "
+            "open loop (no plant)",
+            os.path.join(tmp, "plot.png"),
+            settle_s(trace) if "angle" in cap else 0.0,
         )
     print(f"rdc-emu capture -> {out_dir}/  ({regs.size} ISRs from {cap['t'].size} samples)")
     if stats is not None:

@@ -43,6 +43,7 @@ def _check(args):
 def run(args):
     """``rdc-emu tune [SCENARIO] --phase-margin DEG``: tune, write, print the result."""
     from rdc.analysis import loop_models as lm
+    from rdc.analysis import margins as mg
     from rdc.analysis import tuning
     from rdc.cli import options
     from rdc.cli.bode import fmt_or as _f
@@ -76,6 +77,7 @@ def run(args):
             f"velocity open loop, {sc['firmware']['rdc']} RDC: tuned for "
             f"{phase_margin:g} deg phase margin",
             os.path.join(tmp, "tune.png"),
+            marks=mg.margin_marks(r["f"], r["L"], r["reliable"]),
         )
     m, a, q = r["measured"], r["analytic"], r["at_rest"]
     print(f"rdc-emu tune ({sc['firmware']['rdc']} RDC, phase margin {phase_margin:g} deg)")

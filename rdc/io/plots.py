@@ -43,7 +43,8 @@ def envelope(t, y, max_points=MAX_PLOT_POINTS):
 
 def new_figure(**kw):
     """A matplotlib Figure on the Agg canvas, without pyplot (whose import and global
-    figure registry cost ~0.2 s at start-up; nothing needs closing)."""
+    figure registry cost ~0.2 s at start-up; nothing needs closing).  With
+    ``layout="constrained"`` the layout makes room for :func:`legend_outside`."""
     # matplotlib on first use: its import costs ~0.2 s, and most commands draw nothing
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure  # (matplotlib: as above)
@@ -53,9 +54,65 @@ def new_figure(**kw):
     return fig
 
 
+def legend_outside(ax, where="right", axes=None, fontsize=8, ncols=1):
+    """A legend that covers no data: beside ``ax`` (``where="right"``), in a row above it
+    (``"above"``), or under every panel of the figure (``"below"``, a figure legend).
+    Its entries are those of ``axes`` (default ``[ax]``; a twin's too), one per label.
+    The figure needs ``layout="constrained"`` (:func:`new_figure`), which makes room.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes the legend belongs to.
+    where : {"right", "above", "below"}
+        Its place.
+    axes : list of matplotlib.axes.Axes or None
+        The axes whose labelled artists it lists.
+    fontsize : float > 0
+        [pt]
+    ncols : int >= 1
+        Columns (``"above"``: one per entry).
+
+    Returns
+    -------
+    matplotlib.legend.Legend or None
+        None when nothing is labelled.
+    """
+    handles, labels = [], []
+    for a in axes or [ax]:
+        for h, lab in zip(*a.get_legend_handles_labels(), strict=True):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    if not handles:
+        return None
+    kw = dict(fontsize=fontsize, markerscale=1.0)
+    if where == "right":
+        return ax.legend(
+            handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
+            ncols=ncols, **kw,
+        )  # fmt: skip
+    if where == "above":
+        return ax.legend(
+            handles, labels, loc="lower left", bbox_to_anchor=(0.0, 1.01), borderaxespad=0.0,
+            ncols=len(handles), frameon=False, **kw,
+        )  # fmt: skip
+    if where == "below":
+        return ax.figure.legend(handles, labels, loc="outside lower center", ncols=ncols, **kw)
+    raise ValueError(f"where = {where!r}: one of right, above, below")
+
+
+def wrapped(title, width=90):
+    """``title`` broken into lines of at most ``width`` characters (a long sweep or file
+    name would run over the figure's edge)."""
+    import textwrap
+
+    return "\n".join(textwrap.wrap(title, width)) or title
+
+
 def run_plot(trace, title, path):
     """Speed, current and tracking-error panels of a run, saved as PNG at ``path``; each
-    line drawn from its min/max ``envelope``.
+    line drawn from its min/max ``envelope``, each panel's legend above it.
 
     A C firmware's trace (``rdc.sil``, no ``err`` column) gives speed and current panels,
     and the position error only when it reported estimates (``v_est``).
@@ -80,33 +137,29 @@ def run_plot(trace, title, path):
     trace["omega_rpm"] = np.asarray(trace["omega"]) * RPM
 
     env = {name: envelope(t_full, y) for name, y in trace.items() if name != "t"}
-    fig = new_figure(figsize=(9, 8))
+    fig = new_figure(figsize=(9, 8.5), layout="constrained")
     ax = fig.subplots(3, 1, sharex=True)
     ax[0].plot(*env["v_cmd_rpm"], "k--", lw=1, label="command")
     ax[0].plot(*env["v_est_rpm"], lw=0.8, alpha=0.7, label="firmware estimate v_est")
     ax[0].plot(*env["omega_rpm"], lw=1.4, label="true speed omega", zorder=3)
     ax[0].set_ylabel("speed [rpm]")
-    # fixed legend places: loc="best" searches every plotted point (~60 ms a panel)
-    ax[0].legend(loc="lower right", fontsize=8)
     ax[1].plot(*env["iq_cmd"], lw=0.8, label="i_q command")
     ax[1].plot(*env["iq"], lw=1.2, label="i_q")
+    panel = [ax[1]]
     if trace["td"].size and abs(trace["td"]).max() > 0:
         tw = ax[1].twinx()
         tw.plot(*env["td"], "k:", lw=1, label="load torque T_D")
         tw.set_ylabel("load torque T_D [Nm]")
-        tw.legend(loc="lower right", fontsize=8)
+        panel.append(tw)
     ax[1].set_ylabel("current [A]")
-    ax[1].legend(loc="upper right", fontsize=8)
     ax[2].plot(*env["err_deg"], lw=0.8, label="tracking error P_RES - P_RD (elec)")
     ax[2].plot(*env["pos_err_deg"], lw=0.8, label="position error p_est - theta (mech)")
     ax[2].set_ylabel("angle [deg]")
     ax[2].set_xlabel("time [ms]")
-    ax[2].legend(loc="upper right", fontsize=8)
-    for a in ax:
+    for a, axes in zip(ax, ([ax[0]], panel, [ax[2]]), strict=True):
         a.grid(True, alpha=0.3)
+        legend_outside(a, "above", axes)
     fig.suptitle(title)
-    # fixed margins instead of tight_layout (which draws the figure twice: ~150 ms)
-    fig.subplots_adjust(left=0.09, right=0.91, top=0.94, bottom=0.07, hspace=0.12)
     fig.savefig(path, dpi=110)
 
 
@@ -115,7 +168,7 @@ def _run_plot_c(trace, title, path):
     position-error panels."""
     t = trace["t"] * 1e3
     est = "v_est" in trace
-    fig = new_figure(figsize=(9, 8 if est else 6))
+    fig = new_figure(figsize=(9, 8.5 if est else 6.5), layout="constrained")
     ax = fig.subplots(3 if est else 2, 1, sharex=True)
     ax[0].plot(*envelope(t, trace["v_cmd"] * RPM), "k--", lw=1, label="command")
     if est:
@@ -132,17 +185,70 @@ def _run_plot_c(trace, title, path):
     ax[-1].set_xlabel("time [ms]")
     for a in ax:
         a.grid(True, alpha=0.3)
-        a.legend(loc="upper right", fontsize=8)  # fixed: "best" searches every point
+        legend_outside(a, "above")
     fig.suptitle(title)
-    fig.tight_layout()
     fig.savefig(path, dpi=110)
 
 
-def bode_plot(f, curves, title, path, ylabel="magnitude [dB]"):
+def capture_plot(trace, regs, title, path, skip_s=0.0):
+    """``rdc-emu capture``'s plot.png: what a capture has (no plant, no current loop).
+    With a reference angle (finite ``theta``): the speed estimate against the reference's
+    derivative and the electrical angle error (the first ``skip_s``, the tracking loop's
+    start-up, shaded); without, the estimates alone.  Last panel: the demodulated SIN and
+    COS envelopes.  Every line from its min/max ``envelope``.
+
+    Parameters
+    ----------
+    trace : dict of str to numpy.ndarray
+        The capture's SI trace (``rdc.analysis.capture.trace_from_registers``).
+    regs : numpy structured array
+        Every register after every ISR (``sin_res``, ``cos_res``: Q31 envelopes).
+    title : str
+    path : str
+        The PNG file written.
+    skip_s : float >= 0
+        Start-up left out of the statistics [s].
+    """
+    t = np.asarray(trace["t"])
+    tm = t * 1e3
+    theta = np.asarray(trace["theta"])
+    ref = bool(np.any(np.isfinite(theta)))
+    fig = new_figure(figsize=(9, 8.5 if ref else 6.5), layout="constrained")
+    ax = fig.subplots(3 if ref else 2, 1, sharex=True)
+    ax[0].plot(*envelope(tm, np.asarray(trace["v_est"]) * RPM), lw=0.9, label="estimate v_est")
+    if ref:
+        ax[0].plot(*envelope(tm, np.asarray(trace["omega"]) * RPM), "k--", lw=1.0,
+                   label="reference d(angle)/dt")  # fmt: skip
+        e = (np.asarray(trace["p_est"]) - theta) * 180 / math.pi * 60
+        e = e - np.nanmean(e[t >= t[0] + skip_s]) if np.any(t >= t[0] + skip_s) else e
+        ax[1].plot(*envelope(tm, e), lw=0.8, color="tab:red",
+                   label="angle error p_est - reference, mean removed (mech)")  # fmt: skip
+        ax[1].set_ylabel("angle error [arcmin]")
+        if skip_s > 0:
+            ax[1].axvspan(tm[0], tm[0] + skip_s * 1e3, color="0.85", lw=0,
+                          label=f"start-up ({skip_s * 1e3:g} ms, left out of the statistics)")  # fmt: skip
+    ax[0].set_ylabel("speed [rpm]")
+    env = ax[-1]
+    env.plot(*envelope(tm, regs["sin_res"] / 2.0**31), lw=0.8, label="SIN envelope sin_res")
+    env.plot(*envelope(tm, regs["cos_res"] / 2.0**31), lw=0.8, label="COS envelope cos_res")
+    env.set_ylabel("envelope [FS]")
+    env.set_xlabel("time [ms]")
+    for a in ax:
+        a.grid(True, alpha=0.3)
+        legend_outside(a, "above")
+    fig.suptitle(wrapped(title))
+    fig.savefig(path, dpi=110)
+
+
+def bode_plot(f, curves, title, path, ylabel="magnitude [dB]", marks=None):
     """Bode plot: ``curves`` is a list of (label, complex response, style) sampled at ``f``,
     or (label, f_curve, h, style) for a curve with its own frequencies, or
     (label, f_curve, h, style, reliable) with a boolean mask: unreliable points are drawn
-    as hollow markers of the same colour, labelled as such.
+    as hollow markers of the same colour, labelled as such.  A curve has one colour in
+    both panels; the legend lies under the panels.  ``marks`` (an open loop's
+    ``rdc.analysis.margins.margin_marks``) adds the 0 dB and -180 deg lines, the
+    crossover, the phase margin and the gain margin (or that no phase crossover lies in
+    the measured range).
 
     Parameters
     ----------
@@ -155,8 +261,10 @@ def bode_plot(f, curves, title, path, ylabel="magnitude [dB]"):
         The PNG file written.
     ylabel : str
         The magnitude axis label.
+    marks : dict or None
+        The margins to mark.
     """
-    fig = new_figure(figsize=(9, 7))
+    fig = new_figure(figsize=(9, 8), layout="constrained")
     ax = fig.subplots(2, 1, sharex=True)
     for c in curves:
         ok = None
@@ -172,8 +280,8 @@ def bode_plot(f, curves, title, path, ylabel="magnitude [dB]"):
         mag = 20 * np.log10(np.abs(h))
         ph = np.degrees(np.unwrap(np.angle(h)))
         if ok is None or np.all(ok):
-            ax[0].semilogx(fc, mag, style, label=label, lw=1.2, ms=4)
-            ax[1].semilogx(fc, ph, style, label=label, lw=1.2, ms=4)
+            (line,) = ax[0].semilogx(fc, mag, style, label=label, lw=1.2, ms=4)
+            ax[1].semilogx(fc, ph, style, color=line.get_color(), lw=1.2, ms=4)
             continue
         ok = np.asarray(ok, bool)
         (line,) = ax[0].semilogx(fc[ok], mag[ok], style, label=label, lw=1.2, ms=4)
@@ -186,20 +294,45 @@ def bode_plot(f, curves, title, path, ylabel="magnitude [dB]"):
             **hollow,
         )
         ax[1].semilogx(fc[~ok], ph[~ok], **hollow)
+    if marks is not None:
+        _margin_marks(ax, marks)
     ax[0].set_ylabel(ylabel)
     ax[1].set_ylabel("phase [deg]")
     ax[1].set_xlabel("frequency [Hz]")
     for a in ax:
         a.grid(True, which="both", alpha=0.3)
-    # fixed legend places: loc="best" searches every plotted point (~60 ms a panel)
-    ax[0].legend(loc="lower right", fontsize=8)
-    fig.suptitle(title)
-    fig.tight_layout()
+    labels = [lab for a in ax for lab in a.get_legend_handles_labels()[1]]
+    legend_outside(ax[0], "below", list(ax), ncols=2 if max(map(len, labels)) < 55 else 1)
+    fig.suptitle(wrapped(title))
     fig.savefig(path, dpi=110)
 
 
+def _margin_marks(ax, m):
+    """The open loop's margins on a Bode plot's panels ``ax`` (magnitude, phase)."""
+    ax[0].axhline(0.0, color="0.4", lw=0.8, zorder=1)
+    ax[1].axhline(-180.0, color="0.4", lw=0.8, zorder=1)
+    fc, pm = m.get("crossover_hz"), m.get("phase_margin_deg")
+    top = m.get("measured_to_hz")
+    if fc is not None:
+        for a in ax:
+            a.axvline(fc, color="k", ls=":", lw=1.0, label=f"crossover {fc:.4g} Hz")
+        if pm is not None:
+            ax[1].plot([fc, fc], [-180.0, pm - 180.0], color="tab:red", lw=3, alpha=0.7,
+                       solid_capstyle="butt", label=f"phase margin {pm:.3g} deg")  # fmt: skip
+    else:
+        ax[0].plot([], [], " ", label=f"no 0 dB crossing below {top:.4g} Hz: no crossover")
+    f180, gm = m.get("phase_crossover_hz"), m.get("gain_margin_db")
+    if f180 is not None and gm is not None:
+        ax[0].plot([f180, f180], [-gm, 0.0], color="tab:purple", lw=3, alpha=0.8,
+                   solid_capstyle="butt", label=f"gain margin {gm:.3g} dB at {f180:.4g} Hz")  # fmt: skip
+    elif top is not None:
+        ax[1].plot([], [], " ",
+                   label=f"gain margin not measured: no phase crossover (-180 deg) below "
+                   f"{top:.4g} Hz")  # fmt: skip
+
+
 def time_plot(series, title, path, ylabel, xlabel="time [ms]"):
-    """Overlay of (label, t [s], y, style) series.
+    """Overlay of (label, t [s], y, style) series, the legend beside the axes.
 
     Parameters
     ----------
@@ -211,14 +344,13 @@ def time_plot(series, title, path, ylabel, xlabel="time [ms]"):
     ylabel, xlabel : str
         Axis labels.
     """
-    fig = new_figure(figsize=(9, 4.5))
+    fig = new_figure(figsize=(10, 4.5), layout="constrained")
     ax = fig.subplots(1, 1)
     for label, t, y, style in series:
         ax.plot(t * 1e3, y, style, label=label, lw=1.2)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    ax.set_title(title)
-    fig.tight_layout()
+    legend_outside(ax, "right")
+    ax.set_title(wrapped(title, 70))
     fig.savefig(path, dpi=110)
