@@ -46,7 +46,9 @@ COMMANDS = {
         "resolver.amplitude_imbalance=0.03",
     ],
     "datasheet": ["datasheet"],
+    "datasheet_match": ["datasheet", "--compare", "ad2s1210", "--match", "ad2s1210"],
     "paper": ["paper"],
+    "ranges": ["ranges", *SHORT, "--budget"],
 }
 
 
@@ -67,6 +69,23 @@ def test_every_figure_is_legible(name, tmp_path):
 
 
 @pytest.mark.xfail(not FIGURES_FIXED, reason="figures not fixed yet", strict=False)
+@pytest.mark.parametrize("angle", [True, False])
+def test_capture_figure_is_legible(angle, tmp_path):
+    """A capture has no plant: its plot shows the estimates, the angle error against the
+    reference (when the capture has one) and the envelopes, not a command or a current."""
+    from rdc.analysis.capture_io import example_capture, write_capture
+
+    cap = example_capture()
+    if not angle:
+        del cap["angle"]
+    path = tmp_path / "cap.npz"
+    write_capture(path, cap)
+    with capture_figures() as found:
+        assert main(["capture", str(path), "--out", str(tmp_path / "out")]) == 0
+    assert [os.path.basename(p) for p, _ in found] == ["plot.png"]
+    assert found[0][1] == []
+
+
 def test_sweep_and_plot_figures_are_legible(tmp_path):
     spec = tmp_path / "sw.toml"
     spec.write_text(

@@ -35,7 +35,7 @@ from rdc.config import ARCMIN_PER_RAD_STATS as ARCMIN
 from rdc.config import CAL_SETTLE_S as SETTLE_S
 from rdc.config import CAL_TURN_S as TURN_S
 from rdc.config import CAL_TURNS as TURNS
-from rdc.io.plots import new_figure
+from rdc.io.plots import legend_outside, new_figure
 from rdc.scenario.firmware_map import compile_firmware
 from rdc.scenario.schema import FIELDS
 from rdc.sim.driver import build, simulate
@@ -237,28 +237,52 @@ def settings_toml(settings):
     return "\n".join(lines) + "\n"
 
 
-def figure(path, before, after, stats):
+def figure(path, before, after, stats, skip_s=0.0, title="resolver calibration"):
     """``calibration.png``: the envelope ellipse and the angle error before and after;
     ``before``/``after``: ``(registers, trace, pole_pairs)``, ``stats``: their
-    :func:`angle_error_stats`."""
+    :func:`angle_error_stats` over ``t >= t[0] + skip_s``, the rows drawn (the tracking
+    loop's start-up is left out of both).
 
-    fig = new_figure(figsize=(11, 5))
+    Parameters
+    ----------
+    path : str
+        The PNG file written.
+    before, after : tuple
+        ``(registers, trace, pole_pairs)`` of the run without and with compensation.
+    stats : (dict, dict)
+        Their angle-error statistics.
+    skip_s : float >= 0
+        Start of each run left out [s].
+    title : str
+    """
+    fig = new_figure(figsize=(12, 6), layout="constrained")
     ax = fig.subplots(1, 2)
-    for (reg, _tr, _), label in ((before, "before"), (after, "after")):
-        ax[0].plot(reg["sin_res"] / 2**31, reg["cos_res"] / 2**31, ".", ms=1, label=label)
+    for (reg, tr, pp), label, s in ((before, "before", stats[0]), (after, "after", stats[1])):
+        lab = (
+            f"{label} compensation: rms {s['rms_arcmin']:.3g}', 1st harmonic "
+            f"{s['h1_arcmin']:.3g}', 2nd {s['h2_arcmin']:.3g}' (elec)"
+        )
+        t = np.asarray(tr["t"])
+        rows = t >= t[0] + skip_s
+        ax[0].plot(reg["sin_res"][rows] / 2**31, reg["cos_res"][rows] / 2**31, ".", ms=1,
+                   label=lab)  # fmt: skip
+        th = np.asarray(tr["theta"])
+        ok = np.isfinite(th) & rows
+        e = remove_mean_angle(pp * (np.asarray(tr["p_est"])[ok] - th[ok])) * ARCMIN
+        a = np.degrees((pp * th[ok]) % (2 * math.pi))
+        ax[1].plot(a, e, ".", ms=1, label=lab)
     ax[0].set_xlabel("sin_res [FS]")
     ax[0].set_ylabel("cos_res [FS]")
     ax[0].set_aspect("equal")
-    ax[0].legend()
-    for (_, tr, pp), label, s in ((before, "before", stats[0]), (after, "after", stats[1])):
-        th = np.asarray(tr["theta"])
-        ok = np.isfinite(th)
-        e = remove_mean_angle(pp * (np.asarray(tr["p_est"])[ok] - th[ok])) * ARCMIN
-        a = np.degrees((pp * th[ok]) % (2 * math.pi))
-        lab = f"{label}: h1 {s['h1_arcmin']:.3g}', h2 {s['h2_arcmin']:.3g}'"
-        ax[1].plot(a, e, ".", ms=1, label=lab)
+    ax[0].set_title("demodulated envelopes (ellipse)", fontsize=10)
     ax[1].set_xlabel("electrical angle [deg]")
     ax[1].set_ylabel("angle error [arcmin, elec]")
-    ax[1].legend()
-    fig.tight_layout()
+    ax[1].set_title(f"angle error, mean removed, after the first {skip_s * 1e3:g} ms",
+                    fontsize=10)  # fmt: skip
+    for a in ax:
+        a.grid(True, alpha=0.3)
+    legend_outside(ax[1], "below", list(ax))
+    for h in fig.legends[0].legend_handles:
+        h.set_markersize(8)
+    fig.suptitle(title)
     fig.savefig(path, dpi=90)

@@ -14,7 +14,7 @@ from rdc.analysis import datasheet as ds
 from rdc.analysis import loop_models as lm
 from rdc.analysis import margins as mg
 from rdc.fmt import finite_or_none
-from rdc.io.plots import new_figure
+from rdc.io.plots import legend_outside, new_figure
 
 PARTS = (ad2s1210.PART,)
 FIGURES = ("accuracy.png", "ramp.png", "steps.png", "bandwidth.png")
@@ -202,7 +202,7 @@ def write_figures(dest, obj, sheets):
 
 def _accuracy_figure(dest, sheets):
     """Draw the accuracy over the turn (accuracy.png)."""
-    fig = new_figure(figsize=(8, 4), layout="tight")
+    fig = new_figure(figsize=(8, 4), layout="constrained")
     ax = fig.subplots()
     for name, sh in sheets.items():
         th, e = sh.data["accuracy"][0]
@@ -210,30 +210,39 @@ def _accuracy_figure(dest, sheets):
     ax.set_xlabel("electrical angle over the turn [deg]")
     ax.set_ylabel("P_RD - theta [arcmin]")
     ax.set_title("static accuracy, one slow turn")
-    ax.legend(fontsize=8)
+    ax.grid(True, alpha=0.3)
+    legend_outside(ax, "below")
     fig.savefig(os.path.join(dest, "accuracy.png"), dpi=110)
 
 
 def _ramp_figure(dest, sheets):
     """Draw the lag under the Ka ramp (ramp.png)."""
-    fig = new_figure(figsize=(8, 4), layout="tight")
+    fig = new_figure(figsize=(8, 4), layout="constrained")
     ax = fig.subplots()
+    dashed = False
     for name, sh in sheets.items():
         curves, a_e = sh.data["ramp"]
         t, lag = curves[0]
-        ax.plot(t * 1e3, lag * _DEG, lw=0.8, label=f"{name} ({a_e / (2 * math.pi):.4g} rps^2)")
-        if not sh.loop.type3:
-            ax.axhline(a_e / sh.loop.ki * _DEG, ls="--", lw=0.8, color="k")
+        (line,) = ax.plot(
+            t * 1e3, lag * _DEG, lw=0.8, label=f"{name} ({a_e / (2 * math.pi):.4g} rps^2)"
+        )
+        if not sh.loop.type3:  # a type-2 loop's steady lag a / K_I
+            ax.axhline(a_e / sh.loop.ki * _DEG, ls="--", lw=0.8, color=line.get_color(),
+                       label=f"{name}: steady lag a / K_I")  # fmt: skip
+            dashed = True
     ax.set_xlabel("time [ms]")
     ax.set_ylabel("lag theta - P_RD [deg]")
-    ax.set_title("lag under a constant-acceleration ramp (dashed: a / K_I)")
-    ax.legend(fontsize=8)
+    ax.set_title(
+        "lag under a constant-acceleration ramp" + (" (dashed: a / K_I)" if dashed else "")
+    )
+    ax.grid(True, alpha=0.3)
+    legend_outside(ax, "below")
     fig.savefig(os.path.join(dest, "ramp.png"), dpi=110)
 
 
 def _steps_figure(dest, sheets):
     """Draw the settling after the steps (steps.png)."""
-    fig = new_figure(figsize=(8, 7), layout="tight")
+    fig = new_figure(figsize=(8, 7), layout="constrained")
     ax = fig.subplots(2, 1)
     band = config.LSB16_RAD * _DEG
     t_max = 0.0
@@ -245,23 +254,29 @@ def _steps_figure(dest, sheets):
             t0 = ds_steps.step_start_s(sh.loop)
             m = t >= t0 - 1e-3
             tm = (t[m] - t0) * 1e3
-            a.semilogy(tm, np.abs(y[m] - y_f) * _DEG + 1e-9, lw=0.9, label=f"{name}, measured")
-            a.semilogy(tm, np.abs(cf[m] - y_f) * _DEG + 1e-9, "--", lw=0.9, label="closed form")
+            (line,) = a.semilogy(
+                tm, np.abs(y[m] - y_f) * _DEG + 1e-9, lw=0.9, label=f"{name}, measured"
+            )
+            a.semilogy(tm, np.abs(cf[m] - y_f) * _DEG + 1e-9, "--", lw=0.9,
+                       color=line.get_color(), label=f"{name}, closed form")  # fmt: skip
             a.set_xlim(-1.0, 1.5 * t_max + 1.0)
     for a, step in zip(ax, (config.LARGE_STEP_DEG, config.SMALL_STEP_DEG), strict=True):
         a.axhline(band, color="k", lw=0.6)
         a.axhline(config.BAND_DEG, color="k", lw=0.6, ls=":")
         a.set_ylim(band / 30, step * 2)
         a.set_ylabel("|P_RD - settled| [deg]")
-        a.set_title(f"{step:g} deg step (lines: 1 LSB of 16 bits, {config.BAND_DEG:g} deg)")
-        a.legend(fontsize=7)
+        a.set_title(
+            f"{step:g} deg step (black lines: 1 LSB of 16 bits, solid; {config.BAND_DEG:g} deg, "
+            "dotted)"
+        )
     ax[1].set_xlabel("time after the step [ms]")
+    legend_outside(ax[1], "below", list(ax), ncols=2)
     fig.savefig(os.path.join(dest, "steps.png"), dpi=110)
 
 
 def _bandwidth_figure(dest, obj, sheets):
     """Draw the position response (bandwidth.png)."""
-    fig = new_figure(figsize=(8, 4.5), layout="tight")
+    fig = new_figure(figsize=(8, 4.5), layout="constrained")
     ax = fig.subplots()
     for name, sh in sheets.items():
         f, h = sh.data["bode"]
@@ -280,5 +295,6 @@ def _bandwidth_figure(dest, obj, sheets):
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel("|P_RD / theta| [dB]")
     ax.set_title("position response (-3 dB bandwidth, peaking)")
-    ax.legend(fontsize=7)
+    ax.grid(True, which="both", alpha=0.3)
+    legend_outside(ax, "below")
     fig.savefig(os.path.join(dest, "bandwidth.png"), dpi=110)

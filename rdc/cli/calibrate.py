@@ -90,6 +90,9 @@ def run(args):
                 (data[2], data[1], pp),
                 (data2[2], data2[1], pp),
                 (before, after),
+                skip,
+                f"resolver calibration ({capture or 'scenario'}): angle error before and "
+                "after the compensation",
             )
     print(f"rdc-emu calibrate -> {out_dir}/  calibration.toml, calibration.json")
     for k, v in settings.items():

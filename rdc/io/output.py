@@ -369,6 +369,7 @@ def write_json(path, obj, indent=2):
     def write(f):
         json.dump(obj, f, indent=indent, default=_default, allow_nan=False)
         f.write("\n")
+
     write_atomic(path, write)
 
 
