@@ -19,9 +19,47 @@ import numpy as np
 from rdc import scenario as scn
 from rdc.exec.sweep_run import selected_columns
 from rdc.exec.sweep_spec import SweepError
-from rdc.io.plots import new_figure
+from rdc.io.plots import legend_outside, new_figure, wrapped
 
 AGGREGATIONS = ("mean", "max", "p95")
+
+#: Units of the metric columns (``rdc.exec.sweep_columns.METRIC_COLUMNS``), as
+#: ``summary.json``'s table prints them; the saturation counters count events.
+METRIC_UNITS = {
+    "rise_time_s": "s",
+    "overshoot_pct": "%",
+    "settling_time_s": "s",
+    "oscillation_cycles": "cycles",
+    "err_rms": "rad, elec",
+    "v_ripple_rms": "rad/s",
+    "sat_adc": "events",
+    "sat_demod": "events",
+    "sat_vel": "events",
+    "sat_acc": "events",
+    "sat_cur": "events",
+}
+
+
+def axis_label(key):
+    """A figure's label of a sweep axis or a metric column: the name and its unit in
+    brackets (the schema's ``Field.unit`` for a scenario key, ``METRIC_UNITS`` for a
+    metric; ``[-]`` for a dimensionless number); a word-valued key (``firmware.rdc``)
+    as it is.
+
+    Parameters
+    ----------
+    key : str
+        ``section.key`` or a metric column.
+    """
+    if key in METRIC_UNITS:
+        return f"{key} [{METRIC_UNITS[key]}]"
+    section, _, name = key.partition(".")
+    field = scn.FIELDS.get(section, {}).get(name)
+    if field is None:
+        return key
+    if field.unit:
+        return f"{key} [{field.unit}]"
+    return key if field.kind in ("enum", "bool") else f"{key} [-]"
 
 
 def _agg(values, how):
@@ -162,9 +200,9 @@ def plot_results(sweep, table, metric, x=None, y=None, where=(), agg="mean", pat
         others = [k for k in others if not axes[k].random] + [k for k in others if axes[k].random]
     fixed_txt = ", ".join(f"{k} = {v}" for k, v in fixed.items())
     how = f"{agg} over {', '.join(others)}" if others else ""
-    fig = new_figure(figsize=(7.5, 5.0), layout="constrained")
+    fig = new_figure(figsize=(9.5, 5.0), layout="constrained")
     ax = fig.subplots()
-    ylabel = metric
+    ylabel = axis_label(metric)
     if not xa.random and ya is None:
         vals = [_agg([m for m, a in zip(mval, xs, strict=True) if a == v], agg) for v in xa.values]
         if _numeric(xa.values):
@@ -175,7 +213,7 @@ def plot_results(sweep, table, metric, x=None, y=None, where=(), agg="mean", pat
     elif not xa.random:
         grid = _cells(mval, xa.values, ya.values, xs, ys, agg)
         _heat(fig, ax, grid, [_tick(v) for v in xa.values], [_tick(v) for v in ya.values], metric)
-        ylabel = y
+        ylabel = axis_label(y)
     elif ya is not None and ya.random:
         if bins:
             ex, ey = _bin_edges(xa, xs, bins), _bin_edges(ya, ys, bins)
@@ -193,11 +231,11 @@ def plot_results(sweep, table, metric, x=None, y=None, where=(), agg="mean", pat
         else:
             cval = np.array([v if v is not None else np.nan for v in mval], float)
             sca = ax.scatter(xs, ys, c=cval, s=14, cmap="viridis")
-            fig.colorbar(sca, ax=ax, label=metric)
+            fig.colorbar(sca, ax=ax, label=axis_label(metric))
             _logscale(ax, xa, "x")
             _logscale(ax, ya, "y")
             how = "every scenario"
-        ylabel = y
+        ylabel = axis_label(y)
     else:
         groups = [None] if ya is None else list(ya.values)
         edges = _bin_edges(xa, xs, bins or 10)
@@ -210,17 +248,23 @@ def plot_results(sweep, table, metric, x=None, y=None, where=(), agg="mean", pat
                 [xs[j] for j in sel], [mval[j] for j in sel], s=8, alpha=0.45, label=label
             )
             line = [_agg([mval[j] for j in sel if bx[j] == b], agg) for b in range(len(centres))]
-            ax.plot(centres, line, "-", color=pts.get_facecolor()[0][:3], lw=2)
-        if ya is not None:
-            ax.legend(fontsize=8)
+            ax.plot(
+                centres,
+                line,
+                "-",
+                color=pts.get_facecolor()[0][:3],
+                lw=2,
+                label=f"{agg} per bin" + ("" if g is None else f" ({g})"),
+            )
+        legend_outside(ax, "right")
         _logscale(ax, xa, "x")
         how = f"points: every scenario; lines: {agg} per bin" + (
             f" (over {', '.join(others)})" if others else ""
         )
-    ax.set_xlabel(x)
+    ax.set_xlabel(axis_label(x))
     ax.set_ylabel(ylabel)
     parts = [p for p in (fixed_txt, how) if p]
-    ax.set_title(metric + (f" ({'; '.join(parts)})" if parts else ""), fontsize=10)
+    ax.set_title(wrapped(metric + (f" ({'; '.join(parts)})" if parts else ""), 80), fontsize=10)
     if not ax.images:  # no grid lines across a heat map
         ax.grid(True, alpha=0.3)
     fig.savefig(path, dpi=110)
@@ -236,7 +280,7 @@ def _heat(fig, ax, grid, xticks, yticks, metric):
     im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
     ax.set_xticks(range(len(xticks)), xticks, rotation=45)
     ax.set_yticks(range(len(yticks)), yticks)
-    fig.colorbar(im, ax=ax, label=metric)
+    fig.colorbar(im, ax=ax, label=axis_label(metric))
     if grid.size <= 100:  # small maps carry their numbers
         for r in range(grid.shape[0]):
             for c in range(grid.shape[1]):
@@ -268,10 +312,10 @@ def default_figure(out, sweep, table):
         return None  # nothing to draw: no numeric metric, or no axis that varies
     if len(grid) >= 2:
         x, y = grid[-1], grid[-2]
+    elif grid and rnd:
+        x, y = rnd[0], grid[0]  # the metric against the draw, a colour per grid value
     elif grid:
-        x, y = grid[0], (rnd[0] if rnd else None)
-        if y is not None:
-            x, y = y, None  # a Monte Carlo scatter: the metric against the draw
+        x, y = grid[0], None
     else:
         x, y = rnd[0], (rnd[1] if len(rnd) > 1 else None)
     return plot_results(sweep, table, metric, x, y, path=Path(out) / "sweep.png")
