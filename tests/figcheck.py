@@ -138,9 +138,7 @@ def _legend_problems(fig, renderer):
                     & (pts[:, 1] < box.y1)
                 )
                 if hit.any():
-                    out.append(
-                        f"{name} covers {int(hit.sum())} point(s) of {art.get_label()!r}"
-                    )
+                    out.append(f"{name} covers {int(hit.sum())} point(s) of {art.get_label()!r}")
     return out
 
 
@@ -244,15 +242,25 @@ def problems(fig):
     ]
 
 
+class _Found(list):
+    def __init__(self):
+        super().__init__()
+        self.labels = []
+
+
 @contextmanager
 def capture_figures():
     """Collect ``(path, problems)`` of every figure saved inside the block (the product
-    saves every figure with ``Figure.savefig``)."""
-    found = []
+    saves every figure with ``Figure.savefig``); ``found.labels[i]``: the labels of the
+    i-th figure's lines and collections, for tests of what a figure shows."""
+    found = _Found()
     original = Figure.savefig
 
     def savefig(self, fname, *args, **kwargs):
         found.append((str(fname), problems(self)))
+        found.labels.append(
+            [a.get_label() for ax in self.axes for a in [*ax.lines, *ax.collections]]
+        )
         return original(self, fname, *args, **kwargs)
 
     Figure.savefig = savefig

@@ -5,6 +5,7 @@ Each command runs as a user would run it (short runs), every PNG it saves is che
 
 import os
 
+import numpy as np
 import pytest
 from figcheck import capture_figures, problems
 
@@ -52,12 +53,7 @@ COMMANDS = {
 }
 
 
-# Work in progress: the figures are being fixed; until then each case must fail (strict).
-FIGURES_FIXED = True
-
-
 @pytest.mark.slow
-@pytest.mark.xfail(not FIGURES_FIXED, reason="figures not fixed yet", strict=False)
 @pytest.mark.parametrize("name", sorted(COMMANDS))
 def test_every_figure_is_legible(name, tmp_path):
     with capture_figures() as found:
@@ -68,7 +64,6 @@ def test_every_figure_is_legible(name, tmp_path):
     assert bad == []
 
 
-@pytest.mark.xfail(not FIGURES_FIXED, reason="figures not fixed yet", strict=False)
 @pytest.mark.parametrize("angle", [True, False])
 def test_capture_figure_is_legible(angle, tmp_path):
     """A capture has no plant: its plot shows the estimates, the angle error against the
@@ -84,6 +79,10 @@ def test_capture_figure_is_legible(angle, tmp_path):
         assert main(["capture", str(path), "--out", str(tmp_path / "out")]) == 0
     assert [os.path.basename(p) for p, _ in found] == ["plot.png"]
     assert found[0][1] == []
+    labels = " ".join(found.labels[0])
+    assert "command" not in labels and "i_q" not in labels  # no plant in a capture
+    assert "envelope" in labels
+    assert ("angle error" in labels) == angle
 
 
 def test_sweep_and_plot_figures_are_legible(tmp_path):
@@ -109,6 +108,27 @@ def test_sweep_and_plot_figures_are_legible(tmp_path):
         assert main([*argv, "--png", str(png)]) == 0
     bad = [f"{os.path.basename(path)}: {p}" for path, probs in found for p in probs]
     assert bad == []
+    sweep_labels = found.labels[0]  # sweep.png: a cloud and a line per converter
+    for rdc in ("traditional", "observer"):
+        assert f"firmware.rdc = {rdc}" in sweep_labels
+        assert f"mean per bin ({rdc})" in sweep_labels
+
+
+def test_open_loop_bode_marks_its_margins(tmp_path, capsys):
+    """velocity-open: crossover and phase margin marked; a gain margin that the measured
+    range does not reach is said so, on the figure and on stdout."""
+    with capture_figures() as found:
+        assert main([*COMMANDS["bode_open"], "--out", str(tmp_path / "b")]) == 0
+    out = capsys.readouterr().out
+    labels = found.labels[0]
+    assert any(lab.startswith("crossover ") for lab in labels)
+    assert any(lab.startswith("phase margin ") for lab in labels)
+    gm = next(line for line in out.splitlines() if "gain_margin_db" in line)
+    if gm.split()[1] == "-":
+        assert "no phase crossover" in gm
+        assert any(lab.startswith("gain margin not measured") for lab in labels)
+    else:
+        assert any(lab.startswith("gain margin ") for lab in labels)
 
 
 def test_checker_finds_a_legend_over_data():
@@ -123,3 +143,22 @@ def test_checker_finds_a_legend_over_data():
     found = problems(fig)
     assert any("legend" in p for p in found)
     assert any("no unit" in p for p in found)
+
+
+def test_checker_finds_a_figure_legend_over_data_and_accepts_categories():
+    """A figure legend over the data counts as an axes legend does; an axis of words
+    (a converter's name) needs no unit, an axis of numbers does."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(4, 3))
+    ax = fig.subplots()
+    ax.bar(["traditional", "observer"], [0.2, 0.8])
+    for y in np.linspace(0.0, 0.8, 17):  # lines everywhere: any legend inside covers one
+        ax.plot([-0.4, 1.4], [y, y], color="C1", label="flat" if y == 0 else "_flat")
+    ax.set_xlabel("firmware.rdc")
+    ax.set_ylabel("overshoot")
+    fig.legend(loc="center")
+    found = problems(fig)
+    assert any(p.startswith("figure legend covers") for p in found)
+    assert not any("'firmware.rdc' has no unit" in p for p in found)
+    assert any("'overshoot' has no unit" in p for p in found)

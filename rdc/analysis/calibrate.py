@@ -264,8 +264,7 @@ def figure(path, before, after, stats, skip_s=0.0, title="resolver calibration")
         )
         t = np.asarray(tr["t"])
         rows = t >= t[0] + skip_s
-        ax[0].plot(reg["sin_res"][rows] / 2**31, reg["cos_res"][rows] / 2**31, ".", ms=1,
-                   label=lab)  # fmt: skip
+        ax[0].plot(reg["sin_res"][rows] / 2**31, reg["cos_res"][rows] / 2**31, ".", ms=1, label=lab)
         th = np.asarray(tr["theta"])
         ok = np.isfinite(th) & rows
         e = remove_mean_angle(pp * (np.asarray(tr["p_est"])[ok] - th[ok])) * ARCMIN
@@ -277,8 +276,7 @@ def figure(path, before, after, stats, skip_s=0.0, title="resolver calibration")
     ax[0].set_title("demodulated envelopes (ellipse)", fontsize=10)
     ax[1].set_xlabel("electrical angle [deg]")
     ax[1].set_ylabel("angle error [arcmin, elec]")
-    ax[1].set_title(f"angle error, mean removed, after the first {skip_s * 1e3:g} ms",
-                    fontsize=10)  # fmt: skip
+    ax[1].set_title(f"angle error, mean removed, after the first {skip_s * 1e3:g} ms", fontsize=10)
     for a in ax:
         a.grid(True, alpha=0.3)
     legend_outside(ax[1], "below", list(ax))

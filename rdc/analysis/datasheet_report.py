@@ -227,8 +227,13 @@ def _ramp_figure(dest, sheets):
             t * 1e3, lag * _DEG, lw=0.8, label=f"{name} ({a_e / (2 * math.pi):.4g} rps^2)"
         )
         if not sh.loop.type3:  # a type-2 loop's steady lag a / K_I
-            ax.axhline(a_e / sh.loop.ki * _DEG, ls="--", lw=0.8, color=line.get_color(),
-                       label=f"{name}: steady lag a / K_I")  # fmt: skip
+            ax.axhline(
+                a_e / sh.loop.ki * _DEG,
+                ls="--",
+                lw=0.8,
+                color=line.get_color(),
+                label=f"{name}: steady lag a / K_I",
+            )
             dashed = True
     ax.set_xlabel("time [ms]")
     ax.set_ylabel("lag theta - P_RD [deg]")
@@ -257,8 +262,14 @@ def _steps_figure(dest, sheets):
             (line,) = a.semilogy(
                 tm, np.abs(y[m] - y_f) * _DEG + 1e-9, lw=0.9, label=f"{name}, measured"
             )
-            a.semilogy(tm, np.abs(cf[m] - y_f) * _DEG + 1e-9, "--", lw=0.9,
-                       color=line.get_color(), label=f"{name}, closed form")  # fmt: skip
+            a.semilogy(
+                tm,
+                np.abs(cf[m] - y_f) * _DEG + 1e-9,
+                "--",
+                lw=0.9,
+                color=line.get_color(),
+                label=f"{name}, closed form",
+            )
             a.set_xlim(-1.0, 1.5 * t_max + 1.0)
     for a, step in zip(ax, (config.LARGE_STEP_DEG, config.SMALL_STEP_DEG), strict=True):
         a.axhline(band, color="k", lw=0.6)

@@ -91,6 +91,7 @@ def run(args):
             "open loop (no plant)",
             os.path.join(tmp, "plot.png"),
             settle_s(trace) if "angle" in cap else 0.0,
+            pp,
         )
     print(f"rdc-emu capture -> {out_dir}/  ({regs.size} ISRs from {cap['t'].size} samples)")
     if stats is not None:

@@ -89,14 +89,25 @@ def legend_outside(ax, where="right", axes=None, fontsize=8, ncols=1):
     kw = dict(fontsize=fontsize, markerscale=1.0)
     if where == "right":
         return ax.legend(
-            handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
-            ncols=ncols, **kw,
-        )  # fmt: skip
+            handles,
+            labels,
+            loc="upper left",
+            bbox_to_anchor=(1.01, 1.0),
+            borderaxespad=0.0,
+            ncols=ncols,
+            **kw,
+        )
     if where == "above":
         return ax.legend(
-            handles, labels, loc="lower left", bbox_to_anchor=(0.0, 1.01), borderaxespad=0.0,
-            ncols=len(handles), frameon=False, **kw,
-        )  # fmt: skip
+            handles,
+            labels,
+            loc="lower left",
+            bbox_to_anchor=(0.0, 1.01),
+            borderaxespad=0.0,
+            ncols=len(handles),
+            frameon=False,
+            **kw,
+        )
     if where == "below":
         return ax.figure.legend(handles, labels, loc="outside lower center", ncols=ncols, **kw)
     raise ValueError(f"where = {where!r}: one of right, above, below")
@@ -190,7 +201,7 @@ def _run_plot_c(trace, title, path):
     fig.savefig(path, dpi=110)
 
 
-def capture_plot(trace, regs, title, path, skip_s=0.0):
+def capture_plot(trace, regs, title, path, skip_s=0.0, pole_pairs=1):
     """``rdc-emu capture``'s plot.png: what a capture has (no plant, no current loop).
     With a reference angle (finite ``theta``): the speed estimate against the reference's
     derivative and the electrical angle error (the first ``skip_s``, the tracking loop's
@@ -208,6 +219,9 @@ def capture_plot(trace, regs, title, path, skip_s=0.0):
         The PNG file written.
     skip_s : float >= 0
         Start-up left out of the statistics [s].
+    pole_pairs : int >= 1
+        Electrical turns per mechanical turn (the error is drawn electrical, as the
+        statistics are).
     """
     t = np.asarray(trace["t"])
     tm = t * 1e3
@@ -217,16 +231,31 @@ def capture_plot(trace, regs, title, path, skip_s=0.0):
     ax = fig.subplots(3 if ref else 2, 1, sharex=True)
     ax[0].plot(*envelope(tm, np.asarray(trace["v_est"]) * RPM), lw=0.9, label="estimate v_est")
     if ref:
-        ax[0].plot(*envelope(tm, np.asarray(trace["omega"]) * RPM), "k--", lw=1.0,
-                   label="reference d(angle)/dt")  # fmt: skip
-        e = (np.asarray(trace["p_est"]) - theta) * 180 / math.pi * 60
-        e = e - np.nanmean(e[t >= t[0] + skip_s]) if np.any(t >= t[0] + skip_s) else e
-        ax[1].plot(*envelope(tm, e), lw=0.8, color="tab:red",
-                   label="angle error p_est - reference, mean removed (mech)")  # fmt: skip
-        ax[1].set_ylabel("angle error [arcmin]")
+        ax[0].plot(
+            *envelope(tm, np.asarray(trace["omega"]) * RPM),
+            "k--",
+            lw=1.0,
+            label="reference d(angle)/dt",
+        )
+        e = pole_pairs * (np.asarray(trace["p_est"]) - theta)
+        e = (e + math.pi) % (2 * math.pi) - math.pi  # wrapped, electrical
+        late = (t >= t[0] + skip_s) & np.isfinite(e)
+        e = (e - (np.mean(e[late]) if late.any() else 0.0)) * (180 / math.pi * 60)
+        ax[1].plot(
+            *envelope(tm, e),
+            lw=0.8,
+            color="tab:red",
+            label="angle error pp (p_est - reference), mean removed",
+        )
+        ax[1].set_ylabel("angle error [arcmin, elec]")
         if skip_s > 0:
-            ax[1].axvspan(tm[0], tm[0] + skip_s * 1e3, color="0.85", lw=0,
-                          label=f"start-up ({skip_s * 1e3:g} ms, left out of the statistics)")  # fmt: skip
+            ax[1].axvspan(
+                tm[0],
+                tm[0] + skip_s * 1e3,
+                color="0.85",
+                lw=0,
+                label=f"start-up ({skip_s * 1e3:g} ms, left out of the statistics)",
+            )
     ax[0].set_ylabel("speed [rpm]")
     env = ax[-1]
     env.plot(*envelope(tm, regs["sin_res"] / 2.0**31), lw=0.8, label="SIN envelope sin_res")
@@ -317,18 +346,35 @@ def _margin_marks(ax, m):
         for a in ax:
             a.axvline(fc, color="k", ls=":", lw=1.0, label=f"crossover {fc:.4g} Hz")
         if pm is not None:
-            ax[1].plot([fc, fc], [-180.0, pm - 180.0], color="tab:red", lw=3, alpha=0.7,
-                       solid_capstyle="butt", label=f"phase margin {pm:.3g} deg")  # fmt: skip
+            ax[1].plot(
+                [fc, fc],
+                [-180.0, pm - 180.0],
+                color="tab:red",
+                lw=3,
+                alpha=0.7,
+                solid_capstyle="butt",
+                label=f"phase margin {pm:.3g} deg",
+            )
     else:
         ax[0].plot([], [], " ", label=f"no 0 dB crossing below {top:.4g} Hz: no crossover")
     f180, gm = m.get("phase_crossover_hz"), m.get("gain_margin_db")
     if f180 is not None and gm is not None:
-        ax[0].plot([f180, f180], [-gm, 0.0], color="tab:purple", lw=3, alpha=0.8,
-                   solid_capstyle="butt", label=f"gain margin {gm:.3g} dB at {f180:.4g} Hz")  # fmt: skip
+        ax[0].plot(
+            [f180, f180],
+            [-gm, 0.0],
+            color="tab:purple",
+            lw=3,
+            alpha=0.8,
+            solid_capstyle="butt",
+            label=f"gain margin {gm:.3g} dB at {f180:.4g} Hz",
+        )
     elif top is not None:
-        ax[1].plot([], [], " ",
-                   label=f"gain margin not measured: no phase crossover (-180 deg) below "
-                   f"{top:.4g} Hz")  # fmt: skip
+        ax[1].plot(
+            [],
+            [],
+            " ",
+            label=f"gain margin not measured: no phase crossover (-180 deg) below {top:.4g} Hz",
+        )
 
 
 def time_plot(series, title, path, ylabel, xlabel="time [ms]"):
