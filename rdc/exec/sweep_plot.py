@@ -243,7 +243,7 @@ def plot_results(sweep, table, metric, x=None, y=None, where=(), agg="mean", pat
         bx = _binned(xs, edges)
         for g in groups:
             sel = [j for j in range(len(xs)) if g is None or ys[j] == g]
-            label = None if g is None else f"{y} = {g}"
+            label = "every scenario" if g is None else f"{y} = {g}"
             pts = ax.scatter(
                 [xs[j] for j in sel], [mval[j] for j in sel], s=8, alpha=0.45, label=label
             )
