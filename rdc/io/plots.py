@@ -1,6 +1,7 @@
 """matplotlib figures (PNG, no display needed)."""
 
 import math
+import textwrap
 
 import numpy as np
 
@@ -116,8 +117,6 @@ def legend_outside(ax, where="right", axes=None, fontsize=8, ncols=1):
 def wrapped(title, width=90):
     """``title`` broken into lines of at most ``width`` characters (a long sweep or file
     name would run over the figure's edge)."""
-    import textwrap
-
     return "\n".join(textwrap.wrap(title, width)) or title
 
 
