@@ -12,6 +12,7 @@ import threading
 import time
 
 import pytest
+from figcheck import capture_figures
 
 from rdc.cli import main
 from rdc.exec.sweep import run_sweep, scenario_toml
@@ -233,8 +234,10 @@ def test_plot_modes_write_png(inline, tmp_path, args):
     out = tmp_path / "s"
     run_sweep(sw, out, processes=1)
     png = tmp_path / "p.png"
-    assert main(["plot", str(out), *args, "--png", str(png)]) == 0
+    with capture_figures() as found:  # and legible (tests/figcheck.py)
+        assert main(["plot", str(out), *args, "--png", str(png)]) == 0
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert [p for _, probs in found for p in probs] == []
 
 
 @pytest.mark.parametrize(
