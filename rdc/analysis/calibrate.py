@@ -351,19 +351,6 @@ def figure(path, before, after, stats, skip_s=0.0, title="resolver calibration")
     title : str
         The figure's title.
     """
-
-    Parameters
-    ----------
-    path : str
-        The PNG file written.
-    before, after : tuple
-        ``(registers, trace, pole_pairs)`` of the run without and with compensation.
-    stats : (dict, dict)
-        Their angle-error statistics.
-    skip_s : float >= 0
-        Start of each run left out [s].
-    title : str
-    """
     fig = new_figure(figsize=(12, 6), layout="constrained")
     ax = fig.subplots(1, 2)
     for (reg, tr, pp), label, s in ((before, "before", stats[0]), (after, "after", stats[1])):
