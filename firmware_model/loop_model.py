@@ -17,9 +17,7 @@ characteristic polynomial ``s^3 + K_P s^2 + K_I s + K_II`` stays stable for
 ``kii`` override the placement.
 """
 
-import functools
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -32,6 +30,7 @@ BW_PER_OMEGA_N = math.sqrt(3.0 + math.sqrt(10.0))
 __all__ = [
     "BW_PER_OMEGA_N",
     "derived_gains",
+    "place_many",
     "tracking_loop",
     "tracking_poles",
     "tracking_response",
@@ -126,32 +125,133 @@ def _placed(wn, cfg):
     return 2.0 * wn, wn * wn, _third_gain(wn, wn * wn, cfg)
 
 
-@functools.lru_cache(maxsize=4096)
-def _placed_omega_n(bandwidth_hz, isr_hz, rdc, kii, kii_fraction):
-    """omega_n of the placement (``derived_gains``), by bisection: 80 halvings of
-    [0.2, 3] x the continuous value.  Cached: a sweep compiles the same bandwidth for many
-    scenarios, and the bisection (~2 ms) is most of a compile."""
-    cfg = _ThirdGainKeys(rdc, kii, kii_fraction)
+# Placements by (bandwidth_hz, isr_hz, rdc, kii, kii_fraction): a sweep compiles the same
+# bandwidth for many scenarios (validation and build both compile), and a batch build
+# places every scenario of a batch at once (``place_many``) before they are compiled.
+_PLACED = {}
+_PLACED_MAX = 65536
+
+
+def _third_gain_code(rdc, kii, kii_fraction):
+    """(mode, value) of the third gain in the placement: 0 none, 1 explicit K_IIRD
+    ``value``, 2 ``value * omega_n * K_IRD`` (``_third_gain``)."""
+    if rdc != "observer":
+        return 0, 0.0
+    if kii is not None:
+        return (1, kii) if kii != 0.0 else (0, 0.0)
+    return (2, kii_fraction) if kii_fraction != 0.0 else (0, 0.0)
+
+
+def _bisect(bandwidth_hz, isr_hz, mode, third):
+    """omega_n of the placement for many loops at once: 80 halvings of [0.2, 3] x the
+    continuous value, each loop's -3 dB test exactly as ``tracking_response`` evaluates it
+    (the same operations in the same order, elementwise, so every result is bit for bit
+    that of the one-loop bisection: ``tests/test_batch_kernel.py``).
+
+    Parameters
+    ----------
+    bandwidth_hz, isr_hz : numpy.ndarray of float > 0
+        [Hz], one per loop.
+    mode : numpy.ndarray of int in {0, 1, 2}
+        The third gain (``_third_gain_code``).
+    third : numpy.ndarray of float
+        Explicit K_IIRD [1/s^3] (mode 1) or kii_fraction (mode 2).
+    """
     target = 1.0 / math.sqrt(2.0)
+    T = np.array([1.0 / x for x in isr_hz.tolist()])
+    T3 = np.array([t**3 for t in T.tolist()])  # Python's float power, as tracking_loop
+    half = math.pi * bandwidth_hz / isr_hz
+    d = 2j * np.sin(half) * np.exp(1j * half)  # z - 1 without cancellation
     lo = 0.2 * TWO_PI * bandwidth_hz / BW_PER_OMEGA_N
     hi = 3.0 * TWO_PI * bandwidth_hz / BW_PER_OMEGA_N
+    two = mode == 0
+    some_two, all_two = bool(two.any()), bool(two.all())
+    explicit = np.where(mode == 1, third, 0.0)
+    zero = np.zeros_like(d)
     for _ in range(80):
         mid = 0.5 * (lo + hi)
-        h = abs(tracking_response([bandwidth_hz], *_placed(mid, cfg), isr_hz)[0])
-        if h < target:
-            lo = mid
+        ki = mid * mid
+        a, b = 2.0 * mid * T, ki * T * T
+        ab = a + b
+        if all_two:
+            # second order: (a + b) d + b over d^2 + (a + b) d + b
+            q = ((zero * d + ab) * d + b) / (((zero * d + 1.0) * d + ab) * d + b)
         else:
-            hi = mid
+            c = np.where(mode == 2, third * mid * ki, explicit) * T3
+            two_c = two | (c == 0.0)
+            n0 = np.where(two_c, ab, ab + c)
+            n1 = np.where(two_c, b, b + 2.0 * c)
+            num = (zero * d + n0) * d + n1
+            den = ((zero * d + 1.0) * d + n0) * d + n1
+            q = (num * d + c) / (den * d + c)  # third order: one more coefficient, c
+            if some_two or bool(two_c.any()):
+                q = np.where(two_c, num / den, q)
+        # |q| as the complex scalar's abs (hypot); numpy's vector abs rounds differently
+        h = np.hypot(q.real, q.imag)
+        low = h < target
+        lo = np.where(low, mid, lo)
+        hi = np.where(low, hi, mid)
     return 0.5 * (lo + hi)
 
 
-@dataclass(frozen=True)
-class _ThirdGainKeys:
-    """The settings ``_third_gain`` reads (so the placement can be cached on them)."""
+def place_many(keys):
+    """Place many loops in one vectorised pass and keep the results for ``derived_gains``
+    (a batch build calls it before compiling the batch's scenarios).
 
-    rdc: str
-    kii: float | None
-    kii_fraction: float
+    Parameters
+    ----------
+    keys : iterable of tuple
+        ``(bandwidth_hz [Hz] > 0, isr_hz [Hz] > 0, rdc, kii [1/s^3] or None,
+        kii_fraction)`` per loop, as ``FirmwareConfig`` holds them; keys already placed
+        and keys that are not valid settings are skipped (their scenario's own compile
+        places or refuses them).
+    """
+    todo = {}
+    for k in keys:
+        if k in _PLACED or k in todo:
+            continue
+        bw, isr, rdc, kii, frac = k
+        try:
+            ok = float(bw) > 0.0 and float(isr) > 0.0 and math.isfinite(float(bw) + float(isr))
+            code = _third_gain_code(rdc, None if kii is None else float(kii), float(frac))
+        except (TypeError, ValueError):
+            continue
+        if ok:
+            todo[k] = code
+    if not todo:
+        return
+    ks = list(todo)
+    wn = _bisect(
+        np.array([float(k[0]) for k in ks]),
+        np.array([float(k[1]) for k in ks]),
+        np.array([todo[k][0] for k in ks]),
+        np.array([float(todo[k][1]) for k in ks]),
+    )
+    for k, w in zip(ks, wn.tolist(), strict=True):
+        _remember(k, w)
+
+
+def _remember(key, wn):
+    if len(_PLACED) >= _PLACED_MAX:
+        _PLACED.pop(next(iter(_PLACED)))
+    _PLACED[key] = wn
+
+
+def _placed_omega_n(bandwidth_hz, isr_hz, rdc, kii, kii_fraction):
+    """omega_n of the placement (``derived_gains``): ``_bisect`` of this one loop, or the
+    result ``place_many`` keeps for it."""
+    key = (bandwidth_hz, isr_hz, rdc, kii, kii_fraction)
+    wn = _PLACED.get(key)
+    if wn is None:
+        mode, third = _third_gain_code(rdc, kii, kii_fraction)
+        wn = _bisect(
+            np.array([float(bandwidth_hz)]),
+            np.array([float(isr_hz)]),
+            np.array([mode]),
+            np.array([float(third)]),
+        ).tolist()[0]
+        _remember(key, wn)
+    return wn
 
 
 def derived_gains(cfg):

@@ -20,9 +20,10 @@ identical metrics (``wall_s`` aside).
 """
 
 from rdc import scenario as scn
+from rdc.exec.batch_build import validate_all
 from rdc.exec.sweep_plot import default_figure
 from rdc.exec.sweep_run import sweep_rows
-from rdc.exec.sweep_spec import MAX_SCENARIOS, SweepError, validate_all
+from rdc.exec.sweep_spec import MAX_SCENARIOS, SweepError
 from rdc.exec.sweep_store import (
     batch_path,
     batches,

@@ -11,6 +11,7 @@ import time
 
 import numpy as np
 
+from rdc.exec.batch_build import prime
 from rdc.exec.sweep_columns import METRIC_COLUMNS, SATURATION_COLUMNS
 from rdc.io.summary import summarize
 from rdc.sil.loop import simulate
@@ -116,6 +117,8 @@ def sweep_rows(sweep, indices):
         Scenario indices of the sweep.
     """
     cols = selected_columns(sweep.metrics)
+    indices = list(indices)
+    prime(sweep, indices)  # the batch build: every placement of the batch in one pass
     rows = []
     for i in indices:
         t0 = time.perf_counter()
