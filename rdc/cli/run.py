@@ -84,3 +84,4 @@ def run(args):
             export_into(tmp, args.export)
     print_table(summary, args.out)
     return 0
+
