@@ -70,3 +70,92 @@ def test_sweep_1000_scenarios(benchmark, tmp_path):
         sweep_overhead_over_loop=(wall * cores - loop) / loop,
         build_and_summary_overhead_over_loop=(per_scenario - loop) / loop,
     )
+
+
+# --------------------------------------------------------------------------------------
+# Target 1: 3,000 Monte Carlo scenarios of 0.1 s, `rdc-emu sweep` as a new process
+# --------------------------------------------------------------------------------------
+
+MONTE_CARLO = """
+[sweep]
+samples = 3000
+seed = 5
+[set]
+"run.duration_s" = 0.1
+"run.record" = false
+[axes]
+"firmware.bandwidth_hz" = { uniform = [300.0, 900.0] }
+"plant.inertia_kgm2" = { loguniform = [1e-5, 1e-4] }
+"""
+
+
+def test_sweep_efficiency_3000(benchmark, tmp_path):
+    """``sweep efficiency`` = bare-loop core-seconds of the 3,000 scenarios / (the sweep's
+    wall time x cores).  The bare loop is ``Result.wall_s`` of every 10th scenario, x 10."""
+    import subprocess
+    import sys
+
+    from rdc.sim.driver import build, simulate
+
+    spec = tmp_path / "mc.toml"
+    spec.write_text(MONTE_CARLO)
+    sweep = loads_sweep(MONTE_CARLO)
+    run_scenario(sweep.scenario(0))  # the cache of the jitted loop is warm
+    loop = 10 * sum(
+        simulate(build(sweep.scenario(i)), record_regs=False).wall_s
+        for i in range(0, sweep.count, 10)
+    )
+    n = [0]
+
+    def go():
+        n[0] += 1
+        out = tmp_path / f"o{n[0]}"
+        cmd = [sys.executable, "-m", "rdc.cli", "sweep", str(spec), "--out", str(out)]
+        subprocess.run(cmd, check=True, capture_output=True)
+
+    benchmark.pedantic(go, rounds=1, iterations=1)
+    wall = benchmark.stats.stats.min
+    cores = os.cpu_count() or 1
+    isr = sweep.count * 0.1 * 16000
+    record(
+        benchmark,
+        f"sweep: {sweep.count} x 0.1 s Monte Carlo, new process, all cores (target 1)",
+        int(isr),
+        sim_seconds=sweep.count * 0.1,
+        scenarios=sweep.count,
+        cores=cores,
+        sweep_wall_s=wall,
+        bare_loop_s=loop,
+        sweep_efficiency=loop / (wall * cores),
+    )
+
+
+def test_batch_build_placement(benchmark):
+    """The placement of 3,000 random bandwidths: one vectorised pass (the batch build)
+    against one loop at a time (the per-scenario path when nothing was placed ahead)."""
+    from firmware_model import loop_model as lm
+
+    sweep = loads_sweep(MONTE_CARLO)
+    from rdc.exec.batch_build import placement_keys
+
+    keys = placement_keys(sweep, range(sweep.count))
+
+    def batch():
+        lm._PLACED.clear()
+        lm.place_many(keys)
+
+    benchmark.pedantic(batch, rounds=3, iterations=1)
+    t0 = time.perf_counter()
+    for k in keys[:100]:
+        lm._PLACED.pop(k, None)
+        lm._placed_omega_n(*k)
+    one = (time.perf_counter() - t0) / 100
+    per = benchmark.stats.stats.min / len(keys)
+    record(
+        benchmark,
+        f"batch build: placement of {len(keys)} bandwidths in one pass",
+        len(keys),
+        per_loop_us_batch=per * 1e6,
+        per_loop_us_one_at_a_time=one * 1e6,
+        speedup=one / per,
+    )

@@ -127,3 +127,47 @@ def test_batch_validation_refuses_with_runs_message(bandwidth):
             validate(sw)
         msgs.append(str(e.value))
     assert msgs[0] == msgs[1]
+
+
+def test_dask_tasks_group_whole_batches():
+    from rdc.exec.sweep import TASK_SCENARIOS, dask_tasks
+    from rdc.exec.sweep_store import batches
+
+    for count, threads in ((8, 2), (3000, 2), (100_000, 64), (1_000_000, 8)):
+        todo = batches(count)
+        groups = dask_tasks(todo, threads)
+        assert [b for g in groups for b in g] == todo  # every batch once, in order
+        sizes = [sum(e - s for s, e in g) for g in groups]
+        assert max(sizes) <= max(TASK_SCENARIOS, max(e - s for s, e in todo))
+        if count >= 4 * threads * TASK_SCENARIOS:
+            assert min(sizes[:-1]) > TASK_SCENARIOS // 2  # ~10^3 scenarios a task
+
+
+def test_dask_submission_is_bounded_and_rows_are_the_same(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    from rdc.exec import sweep as sweep_mod
+    from rdc.exec.sweep_parse import loads_sweep
+
+    sw = loads_sweep(SWEEP)
+    want = sweep_mod.run_sweep(sw, tmp_path / "local", processes=1).to_pylist()
+    with (
+        distributed.LocalCluster(
+            n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        submitted, real = [], client.submit
+
+        def submit(*a, **k):
+            in_flight = sum(not f.done() for f in submitted)
+            assert in_flight < sweep_mod.TASKS_PER_THREAD  # one worker thread
+            f = real(*a, **k)
+            submitted.append(f)
+            return f
+
+        client.submit = submit
+        got = sweep_mod.run_sweep(sw, tmp_path / "dask", client=client).to_pylist()
+    assert len(submitted) >= 4  # several tasks of whole batches, not one per scenario
+    assert [{k: v for k, v in r.items() if k != "wall_s"} for r in got] == [
+        {k: v for k, v in r.items() if k != "wall_s"} for r in want
+    ]

@@ -84,6 +84,45 @@ def _dask_client(scheduler, workers):
     return Client(cluster), cluster
 
 
+#: Scenarios per Dask task at most (whole store batches; fewer when the sweep is small, so
+#: that every worker gets several tasks).
+TASK_SCENARIOS = 1024
+#: Dask tasks in flight per worker thread (submission is bounded: a sweep of any size
+#: holds at most this many futures and their results in the scheduler).
+TASKS_PER_THREAD = 2
+
+
+def _run_batches(sweep, group):
+    """One Dask task: the rows of several store batches, ``[((start, stop), rows), ...]``."""
+    return [((s, e), _run_batch(sweep, s, e)) for s, e in group]
+
+
+def dask_tasks(todo, threads):
+    """The store batches ``todo`` grouped into Dask tasks: consecutive batches up to
+    ``TASK_SCENARIOS`` scenarios a task, and at least four tasks per worker thread when
+    the sweep is small.
+
+    Parameters
+    ----------
+    todo : list of (int, int)
+        The batches to run, ``(start, stop)``.
+    threads : int >= 1
+        Worker threads of the cluster.
+    """
+    total = sum(e - s for s, e in todo)
+    cap = max(1, min(TASK_SCENARIOS, -(-total // (4 * max(1, threads)))))
+    groups, cur, n = [], [], 0
+    for s, e in todo:
+        if cur and n + (e - s) > cap:
+            groups.append(cur)
+            cur, n = [], 0
+        cur.append((s, e))
+        n += e - s
+    if cur:
+        groups.append(cur)
+    return groups
+
+
 def _run_dask(sweep, todo, on_done, scheduler=None, workers=None, client=None):
     # distributed is optional (rdc-emu[cluster]) and slow to import
     from distributed import as_completed
@@ -93,15 +132,25 @@ def _run_dask(sweep, todo, on_done, scheduler=None, workers=None, client=None):
     if own:
         client, cluster = _dask_client(scheduler, workers)
     try:
-        futs = {
-            client.submit(_run_batch, sweep, s, e, pure=False, retries=3, key=f"batch-{s}-{e}"): (
-                s,
-                e,
-            )
-            for s, e in todo
-        }
-        for fut in as_completed(futs):
-            on_done(futs[fut], fut.result())
+        threads = max(1, sum(client.nthreads().values()))
+        tasks = iter(dask_tasks(todo, threads))
+        running = as_completed()
+
+        def submit_next():
+            group = next(tasks, None)
+            if group is not None:
+                key = f"batches-{group[0][0]}-{group[-1][1]}"
+                running.add(
+                    client.submit(_run_batches, sweep, group, pure=False, retries=3, key=key)
+                )
+
+        for _ in range(TASKS_PER_THREAD * threads):
+            submit_next()
+        for fut in running:
+            for b, rows in fut.result():
+                on_done(b, rows)
+            fut.release()  # the scheduler forgets the result
+            submit_next()
     finally:
         if own:
             client.close()
