@@ -171,3 +171,25 @@ def test_dask_submission_is_bounded_and_rows_are_the_same(tmp_path):
     assert [{k: v for k, v in r.items() if k != "wall_s"} for r in got] == [
         {k: v for k, v in r.items() if k != "wall_s"} for r in want
     ]
+
+
+def test_parallel_validation_raises_the_lowest_bad_index():
+    from rdc.exec import batch_build
+    from rdc.exec.sweep_parse import loads_sweep
+    from rdc.exec.sweep_spec import SweepError, validate_all
+
+    # grid x samples = 640 scenarios; bandwidth 4000 Hz at isr 4 kHz cannot be placed
+    text = SWEEP.replace("samples = 6", "samples = 80").replace(
+        '"firmware.bandwidth_hz" = { uniform = [200.0, 1200.0] }',
+        '"firmware.bandwidth_hz" = [500.0, 4000.0]',
+    )
+    text = text.replace('"run.record" = false', '"run.record" = false\n"run.isr_hz" = 4000.0')
+    sw = loads_sweep(text)
+    assert sw.count >= batch_build.PARALLEL_MIN
+    msgs = []
+    for validate in (validate_all, lambda s: batch_build.validate_all(s, processes=2)):
+        _clear()
+        with pytest.raises(SweepError) as e:
+            validate(sw)
+        msgs.append(str(e.value))
+    assert msgs[0] == msgs[1] and "scenario 80 " in msgs[0]

@@ -20,6 +20,7 @@ depends on this module.
 
 from firmware_model.loop_model import place_many
 from rdc import scenario as scn
+from rdc.sim.pool import cores, run_jobs
 
 # The scenario keys the placement of one loop depends on, in place_many's key order.
 PLACEMENT_KEYS = (
@@ -32,6 +33,8 @@ PLACEMENT_KEYS = (
 FLOAT_KEYS = ("bandwidth_hz", "isr_hz", "kii", "kii_fraction")
 #: Scenarios validated per pass (each pass places its scenarios first).
 CHUNK = 4096
+#: Sweeps of fewer scenarios are validated in this process (a pool costs ~0.1 s).
+PARALLEL_MIN = 512
 
 
 def _as_config(key, v):
@@ -101,19 +104,43 @@ def prime(sweep, indices):
     place_many(placement_keys(sweep, indices))
 
 
-def validate_all(sweep, chunk=CHUNK):
+def _first_bad(sweep, start, stop):
+    """The first index in ``start .. stop - 1`` whose scenario is refused, or None."""
+    prime(sweep, range(start, stop))
+    for i in range(start, stop):
+        try:
+            sweep.scenario(i)
+        except scn.ScenarioError:  # SweepError too; the caller raises it again
+            return i
+    return None
+
+
+def validate_all(sweep, chunk=CHUNK, processes=None):
     """Load every scenario of the sweep (the same checks and messages as ``rdc-emu run``,
-    ``rdc.exec.sweep_spec.validate_all``), each chunk's placements made first in one pass;
-    the first bad scenario raises SweepError naming the axis and the scenario index.
+    ``rdc.exec.sweep_spec.validate_all``), each chunk's placements made first in one pass,
+    the chunks on this machine's cores; the first bad scenario (lowest index) raises
+    SweepError naming the axis and the scenario index.
 
     Parameters
     ----------
     sweep : rdc.exec.sweep_spec.Sweep
     chunk : int >= 1
-        Scenarios per pass.
+        Scenarios per pass at most.
+    processes : int >= 1, optional
+        Worker processes (default: all cores; sweeps under ``PARALLEL_MIN`` scenarios and
+        one process run here).
     """
-    for start in range(0, sweep.count, chunk):
-        idx = range(start, min(sweep.count, start + chunk))
-        prime(sweep, idx)
-        for i in idx:
-            sweep.scenario(i)
+    n = processes or cores()
+    count = sweep.count
+    if n <= 1 or count < PARALLEL_MIN:
+        for s in range(0, count, chunk):
+            i = _first_bad(sweep, s, min(count, s + chunk))
+            if i is not None:
+                sweep.scenario(i)  # raises the scenario's own error here
+        return
+    size = max(1, min(chunk, -(-count // (4 * n))))
+    jobs = [(sweep, s, min(count, s + size)) for s in range(0, count, size)]
+    bad = []
+    run_jobs(_first_bad, jobs, lambda job, i: bad.append(i) if i is not None else None, n)
+    if bad:
+        sweep.scenario(min(bad))  # raises the scenario's own error here
