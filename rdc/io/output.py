@@ -370,6 +370,8 @@ def write_json(path, obj, indent=2):
         json.dump(obj, f, indent=indent, default=_default, allow_nan=False)
         f.write("\n")
 
+    write_atomic(path, write)
+
 
 # Single output files (``rdc-emu export --out FILE``): each written to a temporary beside
 # it and renamed; an existing FILE is refused unless --force.
