@@ -178,12 +178,11 @@ def test_parallel_validation_raises_the_lowest_bad_index():
     from rdc.exec.sweep_parse import loads_sweep
     from rdc.exec.sweep_spec import SweepError, validate_all
 
-    # grid x samples = 640 scenarios; bandwidth 4000 Hz at isr 4 kHz cannot be placed
-    text = SWEEP.replace("samples = 6", "samples = 80").replace(
-        '"firmware.bandwidth_hz" = { uniform = [200.0, 1200.0] }',
-        '"firmware.bandwidth_hz" = [500.0, 4000.0]',
+    # 640 scenarios; a normal inertia of mean 2.5 sigma is negative in a few of them
+    text = SWEEP.replace("samples = 6", "samples = 160").replace(
+        '"plant.inertia_kgm2" = { loguniform = [1e-5, 1e-4] }',
+        '"plant.inertia_kgm2" = { normal = [2.5e-5, 1e-5] }',
     )
-    text = text.replace('"run.record" = false', '"run.record" = false\n"run.isr_hz" = 4000.0')
     sw = loads_sweep(text)
     assert sw.count >= batch_build.PARALLEL_MIN
     msgs = []
@@ -192,4 +191,5 @@ def test_parallel_validation_raises_the_lowest_bad_index():
         with pytest.raises(SweepError) as e:
             validate(sw)
         msgs.append(str(e.value))
-    assert msgs[0] == msgs[1] and "scenario 80 " in msgs[0]
+    assert msgs[0] == msgs[1] and "plant.inertia_kgm2" in msgs[0]
+    assert "(scenario 0 " not in msgs[0]
