@@ -5,6 +5,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from firmware_model import loop_model as lm
 
@@ -61,6 +63,27 @@ def test_vectorised_placement_is_the_one_loop_bisection_bit_for_bit():
     lm._PLACED.clear()
     for k in keys[:300]:  # the one-loop path (no batch placed first)
         assert lm._placed_omega_n(*k) == _reference_omega_n(*k), k
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.floats(10.0, 4000.0),
+            st.floats(1000.0, 100000.0),
+            st.sampled_from(["traditional", "observer"]),
+            st.one_of(st.none(), st.floats(0.0, 8e15)),
+            st.floats(0.0, 1.0),
+        ),
+        min_size=1,
+        max_size=4,
+    )
+)
+def test_place_many_any_settings_bit_for_bit(keys):
+    lm._PLACED.clear()
+    lm.place_many(keys)
+    for k in keys:
+        assert lm._PLACED[k] == _reference_omega_n(*k), k
 
 
 def test_place_many_skips_invalid_keys():
