@@ -179,7 +179,15 @@ def legend_outside(ax, where="right", axes=None, fontsize=8, ncols=1):
 
 def wrapped(title, width=90):
     """``title`` broken into lines of at most ``width`` characters (a long sweep or file
-    name would run over the figure's edge)."""
+    name would run over the figure's edge).
+
+    Parameters
+    ----------
+    title : str
+        The text.
+    width : int >= 1
+        Characters a line at most.
+    """
     return "\n".join(textwrap.wrap(title, width)) or title
 
 

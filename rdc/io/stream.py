@@ -36,13 +36,27 @@ MEMBER_OVERHEAD_BYTES = 512
 
 def free_bytes(path):
     """Free space [B] of the file system holding ``path`` (an existing directory); the
-    disk-space check reads it through this function (tests replace it)."""
+    disk-space check reads it through this function (tests replace it).
+
+    Parameters
+    ----------
+    path : str
+        An existing directory.
+    """
     return shutil.disk_usage(path).free
 
 
 def npy_header(dtype, shape):
     """The ``.npy`` header ``np.save`` writes for a C-ordered array of ``dtype`` and
-    ``shape`` (format 1.0: every header of this project fits)."""
+    ``shape`` (format 1.0: every header of this project fits).
+
+    Parameters
+    ----------
+    dtype : numpy.dtype
+        The array's element type.
+    shape : tuple of int
+        The array's shape.
+    """
     d = {"descr": npy_format.dtype_to_descr(np.dtype(dtype)), "fortran_order": False}
     d["shape"] = tuple(int(s) for s in shape)
     buf = io.BytesIO()
@@ -76,11 +90,25 @@ class ColumnFiles:
             self.offsets[name] = len(head)
 
     def path(self, name):
-        """The part file of array ``name``."""
+        """The part file of array ``name``.
+
+        Parameters
+        ----------
+        name : str
+            The array.
+        """
         return os.path.join(self.directory, name + ".npy")
 
     def append(self, name, block):
-        """Append ``block`` (rows of array ``name``; any strides) to its file."""
+        """Append ``block`` (rows of array ``name``; any strides) to its file.
+
+        Parameters
+        ----------
+        name : str
+            The array.
+        block : numpy.ndarray
+            Rows of it.
+        """
         a = np.ascontiguousarray(block, dtype=dict((s[0], s[1]) for s in self.specs)[name])
         self.files[name].write(memoryview(a).cast("B"))
         self.written[name] += a.shape[0]
@@ -95,7 +123,15 @@ class ColumnFiles:
                 raise ValueError(f"{name}: {self.written[name]} rows written, {shape[0]} expected")
 
     def read(self, name, a, b):
-        """Rows ``a .. b - 1`` of a closed array ``name``, read from its file."""
+        """Rows ``a .. b - 1`` of a closed array ``name``, read from its file.
+
+        Parameters
+        ----------
+        name : str
+            The array.
+        a, b : int >= 0
+            The first row and one past the last.
+        """
         dt, shape = next((s[1], s[2]) for s in self.specs if s[0] == name)
         per_row = int(np.prod(shape[1:], dtype=np.int64))
         out = np.fromfile(
@@ -108,7 +144,15 @@ class ColumnFiles:
 
     def pack(self, npz_path, compress=False):
         """Pack the closed arrays into ``npz_path`` as ``np.savez`` (``compress``:
-        ``np.savez_compressed``) would, removing each file once copied."""
+        ``np.savez_compressed``) would, removing each file once copied.
+
+        Parameters
+        ----------
+        npz_path : str
+            The ``.npz`` file written.
+        compress : bool
+            Deflate the members.
+        """
         mode = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
         with zipfile.ZipFile(npz_path, mode="w", compression=mode, allowZip64=True) as zf:
             for name, dt, _ in self.specs:
@@ -126,7 +170,13 @@ class ColumnFiles:
 
 def npz_bytes(specs):
     """Size [B] of the ``.npz`` file of ``specs`` (as ``ColumnFiles``), stored, with the
-    ZIP and header overhead bounded by ``MEMBER_OVERHEAD_BYTES`` a member."""
+    ZIP and header overhead bounded by ``MEMBER_OVERHEAD_BYTES`` a member.
+
+    Parameters
+    ----------
+    specs : list of (str, numpy.dtype, tuple)
+        Each array's name, element type and shape.
+    """
     total = 0
     for _, dt, shape in specs:
         total += int(np.prod(shape, dtype=np.int64)) * np.dtype(dt).itemsize
@@ -163,7 +213,17 @@ class TraceSink:
         self.files = ColumnFiles(directory, specs)
 
     def write(self, trace, regs, inputs=None, inputs_adc=None):
-        """One buffer: ``trace`` (n_columns, rows) [SI], ``regs`` (rows,) records or None."""
+        """One buffer: ``trace`` (n_columns, rows) [SI], ``regs`` (rows,) records or None.
+
+        Parameters
+        ----------
+        trace : numpy.ndarray
+            (n_columns, rows) SI columns.
+        regs : numpy.ndarray or None
+            (rows,) STATE_DTYPE records.
+        inputs, inputs_adc : numpy.ndarray or None
+            The firmware's inputs (not part of a trace: ignored).
+        """
         for i, c in enumerate(self.columns):
             col = trace[i]
             if c not in self.nonfinite and not np.all(np.isfinite(col)):
@@ -204,7 +264,15 @@ class StreamedTrace(Mapping):
         return self._maps[key]
 
     def read(self, name, a, b):
-        """Rows ``a .. b - 1`` of column ``name`` (read from disk, no memory map)."""
+        """Rows ``a .. b - 1`` of column ``name`` (read from disk, no memory map).
+
+        Parameters
+        ----------
+        name : str
+            The column.
+        a, b : int >= 0
+            The first row and one past the last.
+        """
         return self.sink.files.read(name, a, b)
 
     @property

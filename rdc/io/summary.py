@@ -31,7 +31,13 @@ DISK_MARGIN_BYTES = 16 * 2**20
 
 def fault_bits(value):
     """``0x..`` of a C ISR's fault bits as the 32-bit pattern the firmware wrote (an
-    ``int32_t``: -1 is ``0xffffffff``, not ``0x-1``)."""
+    ``int32_t``: -1 is ``0xffffffff``, not ``0x-1``).
+
+    Parameters
+    ----------
+    value : int
+        The fault word.
+    """
     return f"0x{int(value) & 0xFFFFFFFF:x}"
 
 
@@ -168,7 +174,15 @@ def check_disk(model, directory):
 
 def trace_sink(model, directory):
     """The ``rdc.io.stream.TraceSink`` of a recorded run in ``directory`` (its part files
-    in a subdirectory), after ``check_disk``."""
+    in a subdirectory), after ``check_disk``.
+
+    Parameters
+    ----------
+    model : rdc.sim.model.Model
+        The run.
+    directory : str
+        The output set's temporary directory.
+    """
     check_disk(model, directory)
     columns, regs, n_rec = _trace_specs(model)
     parts = os.path.join(directory, STREAM_PARTS)

@@ -270,7 +270,19 @@ class VectorSink:
 
     def write(self, trace, regs, inputs, inputs_adc):
         """One buffer of ISRs: ``regs`` (isrs,) STATE_DTYPE, ``inputs`` (isrs, 2) int64 and
-        ``inputs_adc`` (isrs, 2, N) int32 (``trace``, the SI columns, is not part of a set)."""
+        ``inputs_adc`` (isrs, 2, N) int32 (``trace``, the SI columns, is not part of a set).
+
+        Parameters
+        ----------
+        trace : dict
+            The SI columns (unused).
+        regs : numpy.ndarray
+            STATE_DTYPE registers of the buffer's ISRs.
+        inputs : numpy.ndarray
+            (isrs, 2) int64: current feedback and velocity command.
+        inputs_adc : numpy.ndarray
+            (isrs, 2, N) int32: the ADC codes.
+        """
         for a in range(0, inputs.shape[0], BLOCK_ROWS):
             b = min(inputs.shape[0], a + BLOCK_ROWS)
             adc_sin, adc_cos, i_fb, v_cmd = _inputs(

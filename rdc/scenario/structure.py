@@ -51,7 +51,13 @@ def _unknown_key(section, key, value):
 
 def check_structure(raw):
     """Refuse (ScenarioError) unknown sections, non-table sections and unknown keys of the
-    raw TOML document ``raw``, in file order."""
+    raw TOML document ``raw``, in file order.
+
+    Parameters
+    ----------
+    raw : dict
+        The parsed TOML document.
+    """
     for name, table in raw.items():
         if name not in FIELDS:
             allowed = "one of the sections " + ", ".join(f"[{s}]" for s in SECTIONS)

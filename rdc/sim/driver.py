@@ -177,6 +177,8 @@ def check_memory(model, n_rec, record_regs, record_inputs, streamed=False):
         Registers recorded.
     record_inputs : bool
         The firmware's inputs recorded (golden vectors).
+    streamed : bool
+        The recording streams to disk in buffers (only the buffers are held).
     """
     sc = model.scenario
     need = memory_estimate(model, n_rec, record_regs, record_inputs, streamed)["total"]
