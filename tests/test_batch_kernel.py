@@ -100,8 +100,8 @@ seed = 11
 "run.duration_s" = 0.02
 "run.record" = false
 [axes]
-"firmware.rdc" = ["traditional", "observer"]
 "firmware.kii_fraction" = [0.0, 0.125]
+"firmware.decoupling" = [false, true]
 "firmware.bandwidth_hz" = { uniform = [200.0, 1200.0] }
 "plant.inertia_kgm2" = { loguniform = [1e-5, 1e-4] }
 """
