@@ -191,9 +191,10 @@ def _signal_at(monkeypatch, owner, name, sig, nth):
 @pytest.mark.parametrize(
     "sig, code, where, nth",
     [
-        (signal.SIGTERM, 143, "write_array", 1),
-        (signal.SIGTERM, 143, "write_array", 5),
-        (signal.SIGINT, 130, "write_array", 3),
+        # the streamed trace's part files, written while the run goes on
+        (signal.SIGTERM, 143, "stream_append", 1),
+        (signal.SIGTERM, 143, "stream_append", 5),
+        (signal.SIGINT, 130, "stream_append", 3),
         # the member's close: zipfile then refuses to close the archive (a ValueError)
         (signal.SIGTERM, 143, "member_close", 1),
         (signal.SIGINT, 130, "member_close", 7),
@@ -207,15 +208,15 @@ def test_signal_while_writing_cleans_up_and_exits_with_one_line(
     import zipfile
 
     import matplotlib.figure
-    import numpy.lib.format
 
     import rdc.io.output
+    import rdc.io.stream
 
     out = tmp_path / "out"
     assert main(["run", "--out", str(out), *SHORT, "--set", "run.record=false"]) == 0
     capsys.readouterr()
     owner, name = {
-        "write_array": (numpy.lib.format, "write_array"),
+        "stream_append": (rdc.io.stream.ColumnFiles, "append"),
         "member_close": (zipfile._ZipWriteFile, "close"),
         "savefig": (matplotlib.figure.Figure, "savefig"),
         "write_atomic": (rdc.io.output, "write_atomic"),
