@@ -87,8 +87,10 @@ def test_column_files_pack_as_savez(tmp_path):
 
 
 def test_buffers_do_not_grow_with_the_run():
-    short = driver.build(_scenario(run__duration_s=10.0))
-    long = driver.build(_scenario(run__duration_s=600.0))
+    """Beyond the pack's chunk of a column (16 MiB: a 120 s run), the estimate of a
+    streamed run is the same for any length."""
+    short = driver.build(_scenario(run__duration_s=300.0))
+    long = driver.build(_scenario(run__duration_s=3000.0))
     a = driver.memory_estimate(short, driver.recorded_rows(short)[1], True, False, True)
     b = driver.memory_estimate(long, driver.recorded_rows(long)[1], True, False, True)
     assert a == b
