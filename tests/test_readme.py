@@ -95,7 +95,6 @@ def test_readme_has_commands():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="README examples being rewritten", strict=False)
 def test_every_readme_command_runs_as_written(fresh_clone):
     dest, env = fresh_clone
     failed = []
