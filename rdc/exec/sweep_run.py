@@ -13,12 +13,17 @@ import numpy as np
 
 from rdc.exec.batch_build import prime
 from rdc.exec.sweep_columns import METRIC_COLUMNS, SATURATION_COLUMNS
-from rdc.io.summary import summarize
+from rdc.io.summary import model_metrics, summarize
 from rdc.sil.loop import simulate
+from rdc.sim.batch import batchable, run_batch
 from rdc.sim.driver import build
+from rdc.sim.metrics import finish
+from rdc.sim.timeline import TRACE_COLUMNS
 
 # The plant's trace columns: a row whose simulation left them non-finite diverged.
 PLANT_COLUMNS = ("t", "theta", "omega", "alpha", "td", "iq", "iq_cmd")
+# the batch kernel checks the trace's first rows (rdc.sim.batch.N_PLANT_ROWS)
+assert TRACE_COLUMNS[: len(PLANT_COLUMNS)] == PLANT_COLUMNS
 
 
 def metric_columns(metrics):
@@ -104,11 +109,32 @@ def finite_metrics(row, summary):
     return row
 
 
+def _row(sweep, cols, index, sc, summary, wall_s):
+    """A result row (``sweep_rows``) of scenario ``index`` from its summary."""
+    m = finite_metrics(metric_columns(summary["metrics"]), summary)
+    row = {"index": int(index)}
+    for a in sweep.axes:
+        section, key = a.key.split(".", 1)
+        row[a.key] = sc[section][key]
+    row["run.seed"] = sc["run"]["seed"]
+    row.update((c, m[c]) for c in cols)
+    if "ranges" in summary:  # [sweep] ranges: kept per scenario in the batch files
+        row["ranges"] = summary["ranges"]
+    row["wall_s"] = wall_s
+    return row
+
+
 def sweep_rows(sweep, indices):
     """The result rows of the sweep's scenarios ``indices`` (runs in a worker process).
 
     Each row: ``index``, every axis value by its key, ``run.seed``, the selected metric
     columns, ``wall_s`` (this scenario's build + simulation + summary time).
+
+    The scenarios the batch kernel can hold (``rdc.sim.batch.batchable``: the model's
+    fixed-point firmware without range collection) are built one by one and then run
+    together in batch-kernel calls (their ``wall_s``: the build plus an equal share of the
+    batch's run); a C firmware and ``run.ranges`` run one by one (``run_scenario``).
+    Every row is the same as ``run_scenario``'s (``tests/test_batch_kernel.py``).
 
     Parameters
     ----------
@@ -119,20 +145,23 @@ def sweep_rows(sweep, indices):
     cols = selected_columns(sweep.metrics)
     indices = list(indices)
     prime(sweep, indices)  # the batch build: every placement of the batch in one pass
-    rows = []
-    for i in indices:
+    rows = [None] * len(indices)
+    held = []  # (position, index, scenario, model, build time) for the batch kernel
+    for pos, i in enumerate(indices):
         t0 = time.perf_counter()
         sc = sweep.scenario(i)
+        if sweep.firmware is None:
+            model = build(sc)
+            if batchable(model):
+                held.append((pos, i, sc, model, time.perf_counter() - t0))
+                continue
         summary = run_scenario(sc, sweep.firmware)
-        m = finite_metrics(metric_columns(summary["metrics"]), summary)
-        row = {"index": int(i)}
-        for a in sweep.axes:
-            section, key = a.key.split(".", 1)
-            row[a.key] = sc[section][key]
-        row["run.seed"] = sc["run"]["seed"]
-        row.update((c, m[c]) for c in cols)
-        if "ranges" in summary:  # [sweep] ranges: kept per scenario in the batch files
-            row["ranges"] = summary["ranges"]
-        row["wall_s"] = time.perf_counter() - t0
-        rows.append(row)
+        rows[pos] = _row(sweep, cols, i, sc, summary, time.perf_counter() - t0)
+    if held:
+        t0 = time.perf_counter()
+        results = run_batch([h[3] for h in held])
+        share = (time.perf_counter() - t0) / len(held)
+        for (pos, i, sc, _model, t_build), r in zip(held, results, strict=True):
+            summary = {"metrics": model_metrics(finish(r.metrics), r.fw_state), "finite": r.finite}
+            rows[pos] = _row(sweep, cols, i, sc, summary, t_build + share)
     return rows

@@ -41,6 +41,29 @@ def fault_bits(value):
     return f"0x{int(value) & 0xFFFFFFFF:x}"
 
 
+def model_metrics(metrics, fw_state):
+    """``summary.json``'s ``metrics`` of a run of the model: the in-loop figures
+    (``rdc.sim.metrics.finish``) with the saturation counters and the named fault flags of
+    the firmware's final state (a batch-kernel run, ``rdc.sim.batch``, is summed up here
+    too).
+
+    Parameters
+    ----------
+    metrics : dict
+        ``rdc.sim.metrics.finish`` of the run's accumulator.
+    fw_state : numpy.void
+        The firmware's register state after the last ISR (``STATE_DTYPE``, or the float
+        twin's).
+    """
+    out = dict(metrics)
+    out["saturation"] = {
+        k: int(fw_state[k]) for k in ("sat_adc", "sat_demod", "sat_vel", "sat_acc", "sat_cur")
+    }
+    faults = int(fw_state["faults"])
+    out["faults"] = [name for bit, name in FAULT_NAMES.items() if faults & bit]
+    return out
+
+
 def summarize(result):
     """The summary.json dictionary of a finished run.
 
@@ -63,11 +86,7 @@ def summarize(result):
         head = {"firmware": "c", "firmware_c": result.extra["firmware_c"]}
         middle = {"columns": list(tr)}
     else:
-        st = result.fw_state
-        sat = {k: int(st[k]) for k in ("sat_adc", "sat_demod", "sat_vel", "sat_acc", "sat_cur")}
-        metrics["saturation"] = sat
-        faults = int(st["faults"])
-        metrics["faults"] = [name for bit, name in FAULT_NAMES.items() if faults & bit]
+        metrics = model_metrics(result.metrics, result.fw_state)
         head = {"gains": m.compiled.gains}
         middle = {"reference": "float" if m.reference else None}
     summary = {
