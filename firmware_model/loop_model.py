@@ -98,7 +98,21 @@ def tracking_poles(kp, ki, kii, isr_hz):
     isr_hz : float > 0
         ISR rate [Hz].
     """
-    return 1.0 + np.roots(tracking_loop(kp, ki, kii, isr_hz)[1])
+    key = (kp, ki, kii, isr_hz)
+    poles = _POLES.get(key)
+    if poles is None:
+        poles = 1.0 + np.roots(tracking_loop(kp, ki, kii, isr_hz)[1])
+        poles.flags.writeable = False  # shared by every caller of the same loop
+        if len(_POLES) >= _POLES_MAX:
+            _POLES.pop(next(iter(_POLES)))
+        _POLES[key] = poles
+    return poles
+
+
+# Poles by (kp, ki, kii, isr_hz): compiling one config asks for the same loop's poles
+# twice (the placement's check, the compiler's stability check), ~50 us each.
+_POLES = {}
+_POLES_MAX = 256
 
 
 def _third_gain_setting(cfg):

@@ -20,7 +20,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -89,6 +89,14 @@ class Sweep:
     text: str = ""  # the sweep file as read (kept in sweep.json to rebuild the sweep)
     firmware: object = None  # rdc.sil.build.FirmwareC: a C ISR in place of the model
     ranges: bool = False  # [sweep] ranges: run.ranges in every scenario (rdc-emu ranges DIR)
+    # axis_values of recent indices (the batch build and the scenario both ask; a draw costs
+    # ~30 us); not part of the sweep: never compared, not pickled
+    _values: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state["_values"] = {}
+        return state
 
     @property
     def grid_axes(self):
@@ -115,6 +123,16 @@ class Sweep:
         index : int in 0..count-1
             The scenario.
         """
+        hit = self._values.get(index)
+        if hit is not None:
+            return dict(hit)
+        out = self._axis_values(index)
+        if len(self._values) >= 4096:
+            self._values.clear()
+        self._values[index] = out
+        return dict(out)
+
+    def _axis_values(self, index):
         if not 0 <= index < self.count:
             raise IndexError(f"scenario index {index}: must be in 0..{self.count - 1}")
         g, s = divmod(index, self.samples)

@@ -11,7 +11,6 @@ the firmware can represent, the other keys as they are.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import re
 from dataclasses import dataclass
@@ -46,6 +45,10 @@ class Source:
     fn: object = None
     unless: str | None = None
 
+    def __post_init__(self):
+        # the keys of the formula, parsed once (a sweep evaluates every field per scenario)
+        object.__setattr__(self, "_formula_keys", tuple(_KEY_RE.findall(self.expr)))
+
     def keys(self, sc):
         """The scenario keys this field is made of in ``sc``.
 
@@ -56,7 +59,7 @@ class Source:
         """
         if self.unless is not None and _get(sc, self.unless) is not None:
             return [self.unless]
-        return _KEY_RE.findall(self.expr)
+        return list(self._formula_keys)
 
     def formula(self, sc):
         """The formula the field is computed by in ``sc``: ``expr``, or the ``unless`` key
@@ -79,8 +82,9 @@ class Source:
         replace : tuple, optional
             ``(key, x)``: evaluate with scenario key ``key`` set to ``x``.
         """
-        vals = [replace[1] if replace and k == replace[0] else _get(sc, k) for k in self.keys(sc)]
-        if self.fn is None or self.keys(sc) == [self.unless]:
+        keys = self.keys(sc)
+        vals = [replace[1] if replace and k == replace[0] else _get(sc, k) for k in keys]
+        if self.fn is None or keys == [self.unless]:
             return vals[0]
         return self.fn(*vals)
 
@@ -135,6 +139,23 @@ MAP = (
 BY_FIELD = {s.field: s for s in MAP}
 
 
+def _config_values(sc):
+    """Every FirmwareConfig field's value in ``sc``, in MAP order (``Source.value`` of each)."""
+    out = []
+    for s in MAP:
+        ks = s._formula_keys
+        if s.unless is not None:
+            u = _get(sc, s.unless)
+            if u is not None:
+                out.append(u)
+                continue
+        if s.fn is None:
+            out.append(_get(sc, ks[0]))
+        else:
+            out.append(s.fn(*[_get(sc, k) for k in ks]))
+    return tuple(out)
+
+
 def firmware_config(sc):
     """The FirmwareConfig a resolved scenario asks for.
 
@@ -143,7 +164,10 @@ def firmware_config(sc):
     sc : dict
         A resolved scenario.
     """
-    return FirmwareConfig(**{s.field: s.value(sc) for s in MAP})
+    return FirmwareConfig(**dict(zip(_FIELDS, _config_values(sc), strict=True)))
+
+
+_FIELDS = tuple(s.field for s in MAP)
 
 
 # Compiled firmware by config: validation (scenario.load) and simulate.build compile the
@@ -163,11 +187,11 @@ def compile_firmware(sc):
     sc : dict
         A resolved scenario.
     """
-    cfg = firmware_config(sc)
-    key = tuple(getattr(cfg, f.name) for f in dataclasses.fields(cfg))
+    key = _config_values(sc)
     hit = _COMPILED.get(key)
     if hit is not None:
         return hit
+    cfg = FirmwareConfig(**dict(zip(_FIELDS, key, strict=True)))
     try:
         c = compile_params(cfg)
     except GainError as e:
