@@ -78,3 +78,28 @@ def main():
 
 if __name__ == "__main__":
     main()
+
+
+def test_startup_phases(benchmark):
+    """The warm start-up phase by phase (``startup_phases.py`` in a fresh process, CPU s)."""
+    import json
+    from pathlib import Path
+
+    script = Path(__file__).with_name("startup_phases.py")
+    got = {}
+
+    def go():
+        r = subprocess.run(
+            [sys.executable, str(script), "--json"], capture_output=True, text=True, check=True
+        )
+        got["phases"] = json.loads(r.stdout)
+
+    go()  # the cache is warm
+    benchmark.pedantic(go, rounds=1, iterations=1)
+    record(
+        benchmark,
+        "start-up phases: rdc-emu run 0.001 s in one process (CPU s)",
+        16,
+        ref=None,
+        phases={name: s for name, s in got["phases"]},
+    )

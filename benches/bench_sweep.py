@@ -115,6 +115,14 @@ def test_sweep_efficiency_3000(benchmark, tmp_path):
 
     benchmark.pedantic(go, rounds=1, iterations=1)
     wall = benchmark.stats.stats.min
+    # the fixed cost of the command (start-up, imports, the kernel loaded from the cache,
+    # the store, the figure): the same sweep of one scenario, as a new process
+    one = tmp_path / "one.toml"
+    one.write_text(MONTE_CARLO.replace("samples = 3000", "samples = 1"))
+    t0 = time.perf_counter()
+    cmd = [sys.executable, "-m", "rdc.cli", "sweep", str(one), "--out", str(tmp_path / "one")]
+    subprocess.run(cmd, check=True, capture_output=True)
+    fixed = time.perf_counter() - t0
     cores = os.cpu_count() or 1
     isr = sweep.count * 0.1 * 16000
     record(
@@ -127,6 +135,9 @@ def test_sweep_efficiency_3000(benchmark, tmp_path):
         sweep_wall_s=wall,
         bare_loop_s=loop,
         sweep_efficiency=loop / (wall * cores),
+        one_scenario_sweep_wall_s=fixed,
+        # the scenarios' own cost: the wall time beyond the one-scenario sweep's
+        marginal_efficiency=loop / (max(wall - fixed, 1e-9) * cores),
     )
 
 
