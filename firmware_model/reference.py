@@ -21,6 +21,10 @@ from numba import njit
 
 from firmware_model.registers import FAULT_AMP_HIGH, FAULT_AMP_LOW, FAULT_TRACKING, STATE_FIELDS
 from firmware_model.runner import firmware_inputs
+from firmware_model.sampling import sample_offset
+
+# The one computation of a sample's instant within the ISR period, compiled for the ISR.
+_sample_offset = njit(cache=True)(sample_offset)
 
 REF_STATE_DTYPE = np.dtype([(f[0], np.float64) for f in STATE_FIELDS])
 
@@ -125,10 +129,7 @@ def reference_isr(s, p, q, adc_sin, adc_cos, i_fb, v_cmd):
             s.dc_cos += (qc - s.dc_cos) * k
             qs -= s.dc_sin
             qc -= s.dc_cos
-        tj = q.t0 + j * q.T / n
-        if tj >= q.T:  # samples wrap into the same ISR period (params.sample_offset)
-            tj -= q.T
-        t = m * q.T + tj
+        t = m * q.T + _sample_offset(q.t0, j, n, q.T)
         r = math.sin(q.ex_w * t + q.phi)
         if p.demod_mode == 0:
             sg = 1.0 if r >= 0.0 else -1.0
