@@ -12,12 +12,8 @@ import math
 # Units
 # --------------------------------------------------------------------------------------
 
-#: arcmin per rad, ``180 * 60 / pi`` (the datasheet's and the C1 report's factor).
+#: arcmin per rad, ``180 * 60 / pi`` (every angle-error figure in arcmin).
 ARCMIN_PER_RAD = 180.0 * 60.0 / math.pi
-#: arcmin per rad as the calibration's and the capture's angle-error statistics have
-#: always computed it, ``180 / pi * 60``: one ulp from :data:`ARCMIN_PER_RAD` (kept so that
-#: calibration.json and summary.json stay bit for bit as written before).
-ARCMIN_PER_RAD_STATS = 180.0 / math.pi * 60.0
 #: rpm per rad/s, ``30 / pi`` (speeds in plots and the paper's claims).
 RPM_PER_RAD_S = 30.0 / math.pi
 
@@ -89,7 +85,9 @@ MIN_WINDOW_S = 0.005
 CAL_TURN_S = 0.05  # one electrical turn per 50 ms: 20 Hz, far inside the tracking bandwidth
 CAL_TURNS = 4
 CAL_SETTLE_S = 0.02  # the tracking loop's start-up from rest, excluded from the statistics
-#: Electrical orders of the angle-error harmonics the statistics report (1..10).
+#: Electrical orders of the angle-error harmonics, fitted together by
+#: ``rdc.analysis.signals.error_harmonics`` for every report (data sheet, calibration,
+#: capture): 1..10.
 ERROR_ORDERS = tuple(range(1, 11))
 
 # --------------------------------------------------------------------------------------

@@ -31,8 +31,8 @@ from rdc import scenario as scn
 from rdc.analysis.capture import settle_s, trace_from_registers
 from rdc.analysis.capture_io import capture_path
 from rdc.analysis.capture_resample import firmware_inputs, sample_offsets
-from rdc.analysis.signals import remove_mean_angle
-from rdc.config import ARCMIN_PER_RAD_STATS as ARCMIN
+from rdc.analysis.signals import angle_error, remove_mean_angle
+from rdc.config import ARCMIN_PER_RAD as ARCMIN
 from rdc.config import CAL_SETTLE_S as SETTLE_S
 from rdc.config import CAL_TURN_S as TURN_S
 from rdc.config import CAL_TURNS as TURNS
@@ -361,10 +361,9 @@ def figure(path, before, after, stats, skip_s=0.0, title="resolver calibration")
         t = np.asarray(tr["t"])
         rows = t >= t[0] + skip_s
         ax[0].plot(reg["sin_res"][rows] / 2**31, reg["cos_res"][rows] / 2**31, ".", ms=1, label=lab)
-        th = np.asarray(tr["theta"])
-        ok = np.isfinite(th) & rows
-        e = remove_mean_angle(pp * (np.asarray(tr["p_est"])[ok] - th[ok])) * ARCMIN
-        a = np.degrees((pp * th[ok]) % (2 * math.pi))
+        th_e, err = angle_error(tr, pp, skip_s)
+        e = remove_mean_angle(err) * ARCMIN
+        a = np.degrees(th_e % (2 * math.pi))
         ax[1].plot(a, e, ".", ms=1, label=lab)
     ax[0].set_xlabel("sin_res [FS]")
     ax[0].set_ylabel("cos_res [FS]")

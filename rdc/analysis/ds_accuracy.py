@@ -8,7 +8,7 @@ import numpy as np
 from firmware_model.registers import STATE_FIELDS
 from rdc.analysis.ds_common import conditions, entry, instant_note, seeds_of, spread_note
 from rdc.analysis.signals import error_harmonics, wrap
-from rdc.config import ARCMIN_PER_RAD, rad_s_to_rpm
+from rdc.config import ARCMIN_PER_RAD, ERROR_ORDERS, rad_s_to_rpm
 from rdc.scenario.schema import FIELDS
 from rdc.sim.driver import build
 
@@ -83,7 +83,9 @@ def accuracy_error(r, loop, turn_s):
 
 def harmonics(theta_e, err):
     """Amplitudes [rad] of the 1st and 2nd electrical harmonics of ``err`` [rad] at the
-    electrical angles ``theta_e`` [rad]: :func:`rdc.analysis.signals.error_harmonics`.
+    electrical angles ``theta_e`` [rad]: the first two of
+    :func:`rdc.analysis.signals.error_harmonics` (orders 1..10 fitted together, as the
+    calibration and the capture do: the same figure for the same error).
 
     Parameters
     ----------
@@ -92,7 +94,7 @@ def harmonics(theta_e, err):
     err : ndarray of float
         The angle error there [rad].
     """
-    return error_harmonics(theta_e, err, (1, 2))
+    return error_harmonics(theta_e, err, ERROR_ORDERS)[:2]
 
 
 _NOT_ERRORS = ("pole_pairs", "excitation_hz", "excitation_v", "ratio", "noise_v_rms")

@@ -1,17 +1,20 @@
 """The signal operations every measurement shares, one implementation each.
 
-Angle wrap, rms, the least-squares sine fit, the log-linear interpolation of a crossing and
-the angle-error statistics.  Each is written so that the figures computed before it was
-shared come out bit for bit: the operations and their order are part of the definition.
+Angle wrap, rms, the least-squares sine fit, the log-linear interpolation of a crossing,
+the angle-error statistics and the one estimator of the angle-error harmonics.  The
+operations and their order are part of each definition: every caller gets the same bits.
 """
 
 import math
 
 import numpy as np
 
-from rdc.config import ARCMIN_PER_RAD_STATS, ERROR_ORDERS
+from rdc.config import ARCMIN_PER_RAD, ERROR_ORDERS
 
 TWO_PI = 2.0 * math.pi
+#: Rows of the design matrix :func:`error_harmonics` factors at a time (bounds its memory
+#: on long captures: 2^16 rows of 22 columns, 11.5 MB).
+_LSQ_BLOCK = 65536
 
 
 def wrap(x):
@@ -169,45 +172,106 @@ def remove_mean_angle(e):
     return wrap(e - c)
 
 
-def error_harmonics(theta_e, err, orders=(1, 2)):
-    """Amplitudes of the electrical harmonics of an angle error, by least squares.
+def error_harmonics(theta_e, err, orders=ERROR_ORDERS):
+    """Amplitudes of the electrical harmonics of an angle error: the one estimator (the
+    data sheet's ``accuracy_h1/h2_arcmin``, the calibration's and the capture's
+    ``h1_arcmin``, ``h2_arcmin``, ``harmonics_arcmin``).
 
-    The definition of the accuracy harmonics of the data sheet: ``err`` is fitted by
-    ``c0 + sum_k (a_k cos(k theta_e) + b_k sin(k theta_e))`` over ``orders``; the
-    amplitude of order ``k`` is ``hypot(a_k, b_k)``.  Over whole turns of uniformly
-    sampled angle it equals the projection of :func:`angle_error_stats` up to float
-    rounding and the leakage of orders not fitted.
+    Definition, over the samples ``i`` given (which samples is the caller's: the data
+    sheet's last mechanical turn, the calibration's and the capture's rows after the
+    tracking loop's start-up where the reference angle is known):
+
+    1. the error is centred on its circular mean and wrapped, ``e = wrap(err -
+       arg(mean(exp(j err))))`` (:func:`remove_mean_angle`), so that an offset near half a
+       turn does not split it across the wrap;
+    2. ``e_i ~ c_0 + sum_k (a_k cos(k theta_i) + b_k sin(k theta_i))``, ``k`` over
+       ``orders``, is fitted by linear least squares (every sample weighted alike: the
+       coefficients minimise ``sum_i`` of the squared residuals; Householder QR of the
+       design matrix in blocks of ``_LSQ_BLOCK`` rows, then the minimum-norm solution of
+       the triangular system, so a rank-deficient design such as a standstill gives
+       finite values);
+    3. the amplitude of order ``k`` is ``hypot(a_k, b_k)``: the peak of the fitted
+       sinusoid of period ``2 pi / k`` in the electrical angle, in the unit of ``err``
+       (rad of electrical angle here; the reports multiply by ``ARCMIN_PER_RAD``).
+
+    Least squares rather than the projection ``2 |mean(e exp(-j k theta))|``: the
+    projection is exact only when the angles cover whole turns uniformly (the sampled
+    exponentials are then orthogonal); over part of a turn, at a varying speed or with
+    a duplicated end sample it leaks between orders and from the mean.  Least squares is
+    exact, up to float rounding, for any coverage that determines the model: an error
+    made of orders in ``orders`` is recovered whatever the angles.  What it cannot
+    separate: orders not fitted (above the last of ``orders``) leak into the fitted
+    ones unless the coverage is whole uniform turns, and when the angles cover less than
+    about one turn the columns become nearly dependent (the design's condition number is
+    ``sqrt 2`` for whole uniform turns, about 250 over 0.8 of a turn and 2e7 over half a
+    turn for orders 1..10), so noise in ``err`` is amplified by up to that factor.
 
     Parameters
     ----------
     theta_e : array of float
         Electrical angle of each sample [rad].
     err : array of float
-        Angle error at each sample [rad].
+        Angle error at each sample [rad] (any multiple of a turn: it is wrapped).
     orders : sequence of int >= 1
-        Electrical orders fitted.
+        Electrical orders fitted (all of them are fitted together; the default is
+        ``ERROR_ORDERS``, 1..10, which every report uses, so that they agree bit for bit).
 
     Returns
     -------
     tuple of float
-        Amplitude of each order [rad].
+        Amplitude of each order of ``orders`` [the unit of ``err``]; NaN for no samples.
     """
-    cols = [np.ones_like(theta_e)]
-    for k in orders:
-        cols += [np.cos(k * theta_e), np.sin(k * theta_e)]
-    c, *_ = np.linalg.lstsq(np.column_stack(cols), err, rcond=None)
+    theta_e = np.asarray(theta_e, float)
+    e = remove_mean_angle(err)
+    m = 1 + 2 * len(orders)
+    if e.size == 0:
+        return tuple(math.nan for _ in orders)
+    r = np.zeros((0, m + 1))
+    for i in range(0, e.size, _LSQ_BLOCK):
+        th = theta_e[i : i + _LSQ_BLOCK]
+        cols = [np.ones_like(th)]
+        for k in orders:
+            cols += [np.cos(k * th), np.sin(k * th)]
+        cols.append(e[i : i + _LSQ_BLOCK])
+        r = np.linalg.qr(np.vstack([r, np.column_stack(cols)]), mode="r")
+    c, *_ = np.linalg.lstsq(r[:m, :m], r[:m, m], rcond=None)
     return tuple(math.hypot(c[2 * j + 1], c[2 * j + 2]) for j in range(len(orders)))
 
 
-def angle_error_stats(trace, pole_pairs, skip_s=0.0):
-    """Statistics of the electrical angle error ``pp (p_est - theta)`` of a trace.
+def angle_error(trace, pole_pairs, skip_s=0.0):
+    """The electrical angle and angle error of a trace with a reference angle, over the
+    rows where the reference is known (finite ``theta``) and ``t >= t[0] + skip_s``.
 
-    Over the rows where the reference angle is known (finite ``theta``) and
-    ``t >= t[0] + skip_s``: the error with its circular mean removed
+    Parameters
+    ----------
+    trace : mapping of arrays
+        ``t`` [s], ``theta`` and ``p_est`` [rad, mechanical].
+    pole_pairs : int >= 1
+        Electrical turns per mechanical turn.
+    skip_s : float >= 0
+        Start of the trace left out [s].
+
+    Returns
+    -------
+    (theta_e, err) : (array of float, array of float)
+        ``pp theta`` and ``pp (p_est - theta)`` [rad, electrical] at those rows (``err`` not
+        wrapped: :func:`remove_mean_angle` and :func:`error_harmonics` wrap it).
+    """
+    t = np.asarray(trace["t"])
+    th = np.asarray(trace["theta"])
+    ok = np.isfinite(th) & (t >= t[0] + skip_s)
+    return pole_pairs * th[ok], pole_pairs * (np.asarray(trace["p_est"])[ok] - th[ok])
+
+
+def angle_error_stats(trace, pole_pairs, skip_s=0.0):
+    """Statistics of the electrical angle error ``pp (p_est - theta)`` of a trace: the
+    calibration's and the capture's figures.
+
+    Over the rows of :func:`angle_error`: the error with its circular mean removed
     (:func:`remove_mean_angle`), its rms (:func:`rms`), its largest magnitude, and the
-    amplitude of each electrical order ``k`` of ``ERROR_ORDERS`` (1..10) as the projection
-    ``2 |mean(e exp(-j k pp theta))|``; all in arcmin (``ARCMIN_PER_RAD_STATS``).  The
-    calibration's and the capture's figure.
+    amplitude of each electrical order of ``ERROR_ORDERS`` (1..10) by
+    :func:`error_harmonics` (the estimator the data sheet uses too); all in arcmin
+    (``ARCMIN_PER_RAD``).
 
     Parameters
     ----------
@@ -224,17 +288,14 @@ def angle_error_stats(trace, pole_pairs, skip_s=0.0):
         ``rms_arcmin``, ``max_arcmin``, ``h1_arcmin``, ``h2_arcmin``,
         ``harmonics_arcmin`` (orders 1..10) and ``rows`` (rows used).
     """
-    t = np.asarray(trace["t"])
-    th = np.asarray(trace["theta"])
-    ok = np.isfinite(th) & (t >= t[0] + skip_s)
-    e = remove_mean_angle(pole_pairs * (np.asarray(trace["p_est"])[ok] - th[ok]))
-    ang = pole_pairs * th[ok]
-    h = [2.0 * abs(np.mean(e * np.exp(-1j * k * ang))) * ARCMIN_PER_RAD_STATS for k in ERROR_ORDERS]
+    theta_e, err = angle_error(trace, pole_pairs, skip_s)
+    e = remove_mean_angle(err)
+    h = [x * ARCMIN_PER_RAD for x in error_harmonics(theta_e, err, ERROR_ORDERS)]
     return {
-        "rms_arcmin": float(rms(e) * ARCMIN_PER_RAD_STATS),
-        "max_arcmin": float(np.max(np.abs(e)) * ARCMIN_PER_RAD_STATS),
+        "rms_arcmin": float(rms(e) * ARCMIN_PER_RAD),
+        "max_arcmin": float(np.max(np.abs(e)) * ARCMIN_PER_RAD),
         "h1_arcmin": float(h[0]),
         "h2_arcmin": float(h[1]),
         "harmonics_arcmin": [float(x) for x in h],  # electrical orders 1..10
-        "rows": int(ok.sum()),
+        "rows": int(e.size),
     }
