@@ -31,7 +31,7 @@ from rdc import scenario as scn
 from rdc.analysis.capture import settle_s, trace_from_registers
 from rdc.analysis.capture_io import capture_path
 from rdc.analysis.capture_resample import firmware_inputs, sample_offsets
-from rdc.analysis.signals import angle_error, remove_mean_angle
+from rdc.analysis.signals import angle_error, harmonics_text, remove_mean_angle
 from rdc.config import ARCMIN_PER_RAD as ARCMIN
 from rdc.config import CAL_SETTLE_S as SETTLE_S
 from rdc.config import CAL_TURN_S as TURN_S
@@ -355,8 +355,8 @@ def figure(path, before, after, stats, skip_s=0.0, title="resolver calibration")
     ax = fig.subplots(1, 2)
     for (reg, tr, pp), label, s in ((before, "before", stats[0]), (after, "after", stats[1])):
         lab = (
-            f"{label} compensation: rms {s['rms_arcmin']:.3g}', 1st harmonic "
-            f"{s['h1_arcmin']:.3g}', 2nd {s['h2_arcmin']:.3g}' (elec)"
+            f"{label} compensation: rms {s['rms_arcmin']:.3g} arcmin, "
+            f"{harmonics_text(s, 'the run')} (elec)"
         )
         t = np.asarray(tr["t"])
         rows = t >= t[0] + skip_s

@@ -348,9 +348,12 @@ def read_capture(path, mapping=None, scale=1.0):
     return Capture(out, path=str(path))
 
 
-def example_capture(n_isr=1600, rate_hz=1.0e6, speed_rpm=600.0):
+def example_capture(n_isr=1600, rate_hz=1.0e6, speed_rpm=1200.0):
     """A small synthetic capture (default scenario's resolver and carrier, constant speed):
-    the columns of :func:`read_capture`.
+    the columns of :func:`read_capture`.  By default 0.1 s at 1200 rpm: 1.6 turns after
+    the 20 ms of start-up the statistics leave out (``capture.settle_s``), so its angle
+    error harmonics are fitted over one whole turn
+    (``rdc.analysis.signals.error_harmonics``).
 
     Parameters
     ----------

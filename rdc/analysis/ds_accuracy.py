@@ -85,7 +85,9 @@ def harmonics(theta_e, err):
     """Amplitudes [rad] of the 1st and 2nd electrical harmonics of ``err`` [rad] at the
     electrical angles ``theta_e`` [rad]: the first two of
     :func:`rdc.analysis.signals.error_harmonics` (orders 1..10 fitted together, as the
-    calibration and the capture do: the same figure for the same error).
+    calibration and the capture do: the same figure for the same error, over the last
+    samples that cover whole turns); ``(None, None)`` when they cover less than one
+    electrical turn (never for a whole mechanical turn).
 
     Parameters
     ----------
@@ -94,7 +96,8 @@ def harmonics(theta_e, err):
     err : ndarray of float
         The angle error there [rad].
     """
-    return error_harmonics(theta_e, err, ERROR_ORDERS)[:2]
+    h = error_harmonics(theta_e, err, ERROR_ORDERS)
+    return (None, None) if h is None else h[:2]
 
 
 _NOT_ERRORS = ("pole_pairs", "excitation_hz", "excitation_v", "ratio", "noise_v_rms")
@@ -118,6 +121,16 @@ def resolver_errors(base):
     return ", ".join(got) if got else "none (ideal)"
 
 
+def _harmonic_entry(hs, nth, n):
+    """The figure of one harmonic over the runs (None if no run covered a whole turn)."""
+    if len(hs) < n:  # a run's last turn covered less than one electrical turn
+        return entry(None, f"{nth} electrical harmonic: needs one whole electrical turn")
+    return entry(
+        float(np.mean(hs)),
+        f"{nth} electrical harmonic of the same error{spread_note(hs)}; {n} run(s)",
+    )
+
+
 def accuracy_figures(base, loop, plan, res):
     """``accuracy_arcmin`` and its 1st and 2nd harmonics (``accuracy_h1_arcmin``,
     ``accuracy_h2_arcmin``) [arcmin]; and the error curves.
@@ -139,8 +152,9 @@ def accuracy_figures(base, loop, plan, res):
         th, e = accuracy_error(res[k], loop, plan.turn_s)
         h1, h2 = harmonics(th, e)
         peaks.append(float(np.max(np.abs(e))) * ARCMIN_PER_RAD)
-        h1s.append(h1 * ARCMIN_PER_RAD)
-        h2s.append(h2 * ARCMIN_PER_RAD)
+        if h1 is not None:
+            h1s.append(h1 * ARCMIN_PER_RAD)
+            h2s.append(h2 * ARCMIN_PER_RAD)
         curves.append((th, e * ARCMIN_PER_RAD))
     rpm = 60.0 / plan.turn_s
     errs = resolver_errors(base)
@@ -155,12 +169,6 @@ def accuracy_figures(base, loop, plan, res):
     bits = f"; about {meaningful:.1f} meaningful bits of angle" if meaningful else ""
     return {
         "accuracy_arcmin": entry(float(np.mean(peaks)), cond + spread_note(peaks) + bits),
-        "accuracy_h1_arcmin": entry(
-            float(np.mean(h1s)),
-            f"1st electrical harmonic of the same error{spread_note(h1s)}; {n} run(s)",
-        ),
-        "accuracy_h2_arcmin": entry(
-            float(np.mean(h2s)),
-            f"2nd electrical harmonic of the same error{spread_note(h2s)}; {n} run(s)",
-        ),
+        "accuracy_h1_arcmin": _harmonic_entry(h1s, "1st", n),
+        "accuracy_h2_arcmin": _harmonic_entry(h2s, "2nd", n),
     }, curves

@@ -102,7 +102,7 @@ def run(args):
 
     from rdc import scenario as scn
     from rdc.analysis import calibrate as cal
-    from rdc.analysis.signals import angle_error_stats
+    from rdc.analysis.signals import angle_error_stats, harmonics_text
     from rdc.cli import options
     from rdc.io.output import output_dir, write_json
 
@@ -145,7 +145,10 @@ def run(args):
     for k, v in settings.items():
         print(f"  firmware.{k} = {v:.6g}")
     print(f"  fit residual {fit['residual_rms']:.3g} FS over {fit['points']} ISRs")
-    if before is not None:
+    if before is not None and None in (before["h1_arcmin"], after["h1_arcmin"]):
+        what = f"the {'capture' if cap else 'run'} after start-up"
+        print("  angle error " + harmonics_text(before, what))
+    elif before is not None:
         print(
             f"  angle error 1st / 2nd harmonic: {before['h1_arcmin']:.3g} / "
             f"{before['h2_arcmin']:.3g} arcmin -> {after['h1_arcmin']:.3g} / "

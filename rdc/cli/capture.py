@@ -60,7 +60,7 @@ def run(args):
     from firmware_model.registers import STATE_NAMES
     from rdc.analysis.capture import run_capture, settle_s
     from rdc.analysis.capture_io import COLUMNS, write_examples
-    from rdc.analysis.signals import angle_error_stats
+    from rdc.analysis.signals import angle_error_stats, harmonics_text
     from rdc.cli import options
     from rdc.errors import ScenarioError
     from rdc.io.output import output_dir, write_json
@@ -111,7 +111,7 @@ def run(args):
     print(f"rdc-emu capture -> {out_dir}/  ({regs.size} ISRs from {cap['t'].size} samples)")
     if stats is not None:
         print(
-            f"  angle error (elec): rms {stats['rms_arcmin']:.3g} arcmin, 1st harmonic "
-            f"{stats['h1_arcmin']:.3g}, 2nd {stats['h2_arcmin']:.3g} arcmin"
+            f"  angle error (elec): rms {stats['rms_arcmin']:.3g} arcmin, "
+            + harmonics_text(stats, "the capture after start-up")
         )
     return 0
