@@ -85,11 +85,17 @@ def _projection(theta, e):
 COVERAGES = {
     # the calibration's: four whole electrical turns, uniform
     "whole turns": lambda n: 2 * math.pi * 4 * np.arange(n) / n,
-    # an accelerating rotor over 1.37 turns: neither uniform nor whole
+    # an accelerating rotor over 1.37 turns: neither uniform nor whole (the last turn fitted)
     "1.37 turns accelerating": lambda n: 2 * math.pi * 1.37 * (np.arange(n) / n) ** 2,
-    # the example capture's: 0.8 of a turn after the start-up is left out
-    "0.8 turn": lambda n: 2 * math.pi * 0.8 * np.arange(n) / n + 0.3,
 }
+#: The old example capture's: 0.8 of a turn after the start-up is left out.
+PART_TURN = lambda n: 2 * math.pi * 0.8 * np.arange(n) / n + 0.3  # noqa: E731
+
+
+def _fitted(theta):
+    """The angles the estimator fits (:func:`signals.whole_turn_rows`)."""
+    start, _ = signals.whole_turn_rows(theta)
+    return theta[start:]
 
 
 @pytest.mark.parametrize("coverage", sorted(COVERAGES))
@@ -98,11 +104,77 @@ def test_known_harmonics_are_recovered_within_the_rounding_bound(coverage, n):
     theta = COVERAGES[coverage](n)
     e, x, amp = _signal(theta, n)
     got = np.array(error_harmonics(theta, e))
-    bound = _bound(theta, x)
+    bound = _bound(_fitted(theta), x)
     assert np.all(np.abs(got - amp) <= bound), (np.max(np.abs(got - amp)), bound)
-    assert bound < 1e-4 * amp.min()  # the bound means something (0.8 turn: cond ~250)
+    assert bound < 1e-4 * amp.min()  # the bound means something
     if coverage != "whole turns":  # where the projection would have leaked between orders
         assert np.max(np.abs(_projection(theta, e) - amp)) > 1e3 * bound
+
+
+def test_the_turns_covered_count_each_sample_as_its_step():
+    """``n`` samples ``2 pi / n`` apart cover one turn (not ``(n - 1) / n``), wrapped or
+    not; a constant speed over ``T`` seconds sampled every ``dt`` covers at least ``T``."""
+    for n in (7, 1000, 12345):
+        th = 2 * math.pi * np.arange(n) / n
+        assert abs(signals.turns_covered(th) - 1) < 1e-12
+        assert abs(signals.turns_covered(signals.wrap(3 * th)) - 3) < 1e-12
+        assert signals.whole_turn_rows(th) == (0, signals.turns_covered(th))
+        assert signals.whole_turn_rows(th[1:])[0] is None  # one step short of a turn
+    t = np.arange(0, 0.1, 1 / 16000)
+    for speed in (1.0 / 0.1, 1.0 / 0.1 * (1 - 1e-6)):  # turns per second
+        th = 2 * math.pi * speed * t[t >= t[-1] - 0.1]
+        assert signals.turns_covered(th) >= speed * 0.1 * (1 - 1e-12)
+
+
+def test_less_than_one_turn_gives_no_harmonics_and_says_how_much_is_covered():
+    """Over 0.8 of a turn the ten orders are not identifiable (condition number ~250):
+    None, and the statistics carry ``turns``; rms and max are still given."""
+    theta = PART_TURN(1278)
+    e, _, _ = _signal(theta, 1)
+    assert error_harmonics(theta, e) is None
+    assert signals.whole_turn_rows(theta) == (None, signals.turns_covered(theta))
+    assert abs(signals.turns_covered(theta) - 0.8) < 1e-12
+    t = np.arange(theta.size) / 16000
+    trace = {"t": t, "theta": theta, "p_est": theta + e}
+    s = angle_error_stats(trace, 1)
+    assert s["h1_arcmin"] is s["h2_arcmin"] is s["harmonics_arcmin"] is None
+    assert abs(s["turns"] - 0.8) < 1e-12 and s["rms_arcmin"] > 0 and s["max_arcmin"] > 0
+    assert "need one whole electrical turn (the capture covers 0.8)" in signals.harmonics_text(
+        s, "the capture"
+    )
+    json.dumps(s, allow_nan=False)  # JSON null, not NaN
+
+
+def test_whole_turn_selection_keeps_an_unfitted_order_out_of_the_fitted_ones():
+    """2.5 uniform turns, 1000 samples a turn, with order 13 (not fitted) added: the last
+    2000 samples (two whole turns) are fitted, over which the sampled orders are orthogonal,
+    so orders 1..10 come out within the rounding bound plus what order 13 can move them by
+    in float; over all 2.5 turns it would leak far beyond that.
+
+    With the residual ``z`` (order 13) no longer 0 the first-order bound of the solver
+    gains ``|A^+|^2 |dA| |z|`` (Higham, Thm 20.1), and the exact least-squares solution
+    moves by ``A^+ z``, ``|A^+ z| <= |A^T z| / sigma_min^2``, where the computed ``A^T z``
+    is within ``n u |A|^T |z|`` of the exact one (componentwise)."""
+    n = 2500
+    theta = 2 * math.pi * 2.5 * np.arange(n) / n
+    e, x, amp = _signal(theta, 5)
+    z = 5e-4 * np.cos(13 * theta + 0.7)
+    start, turns = signals.whole_turn_rows(theta)
+    assert (start, round(turns, 12)) == (500, 2.5)
+    got = np.array(error_harmonics(theta, e + z))
+    a, zf = _design(theta[start:]), z[start:]
+    sigma_min = np.linalg.svd(a, compute_uv=False)[-1]
+    g = 2.0 * a.shape[1] * a.shape[0] * U
+    da = g * np.linalg.norm(np.linalg.norm(a, axis=0))
+    atz = np.abs(a.T @ zf) + a.shape[0] * U * (np.abs(a).T @ np.abs(zf))
+    leak = np.linalg.norm(atz) / sigma_min**2
+    bound = _bound(theta[start:], x, 2 * U * 5e-4) + da * np.linalg.norm(zf) / sigma_min**2
+    bound += leak
+    assert np.all(np.abs(got - amp) <= bound), (np.max(np.abs(got - amp)), bound)
+    assert bound < 1e-6 * amp.min()
+    c, *_ = np.linalg.lstsq(_design(theta), signals.remove_mean_angle(e + z), rcond=None)
+    over_all = np.hypot(c[1::2], c[2::2])
+    assert np.max(np.abs(over_all - amp)) > 1e3 * bound
 
 
 def test_an_offset_near_half_a_turn_is_not_split_across_the_wrap():
@@ -112,29 +184,32 @@ def test_an_offset_near_half_a_turn_is_not_split_across_the_wrap():
     theta = COVERAGES["1.37 turns accelerating"](3000)
     e, x, amp = _signal(theta, 7, c0=math.pi - 1e-3)
     wrapped = signals.wrap(e)
-    assert wrapped.min() < -3 and wrapped.max() > 3
+    start, _ = signals.whole_turn_rows(theta)
+    assert wrapped[start:].min() < -3 and wrapped[start:].max() > 3
     got = np.array(error_harmonics(theta, wrapped))
-    assert np.all(np.abs(got - amp) <= _bound(theta, x, 8 * math.pi * U)), got - amp
+    assert np.all(np.abs(got - amp) <= _bound(theta[start:], x, 8 * math.pi * U)), got - amp
 
 
 def test_blocks_agree_with_one_factorisation(monkeypatch):
     """A long capture is factored in blocks of rows: the same amplitudes within the bound."""
-    theta = COVERAGES["0.8 turn"](5000)
+    theta = COVERAGES["1.37 turns accelerating"](5000)
     e, x, _ = _signal(theta, 3)
     one = np.array(error_harmonics(theta, e))
     monkeypatch.setattr(signals, "_LSQ_BLOCK", 333)
     blocks = np.array(error_harmonics(theta, e))
-    assert np.all(np.abs(blocks - one) <= 2 * _bound(theta, x))
+    assert np.all(np.abs(blocks - one) <= 2 * _bound(_fitted(theta), x))
 
 
-def test_degenerate_inputs_give_finite_or_nan_amplitudes():
-    """A standstill (one angle: the orders are not separable) gives finite amplitudes (the
-    minimum-norm solution); no samples give NaN; fewer samples than unknowns are fine."""
+def test_degenerate_inputs_give_no_harmonics_or_finite_ones():
+    """A standstill, no samples, one sample, less than a turn: None (no whole turn); fewer
+    samples than unknowns over a whole turn: finite (the minimum-norm solution)."""
     rng = np.random.default_rng(0)
-    still = error_harmonics(np.full(200, 0.4), 1e-4 * rng.standard_normal(200))
-    assert np.all(np.isfinite(still))
-    assert all(math.isnan(h) for h in error_harmonics(np.zeros(0), np.zeros(0)))
-    assert np.all(np.isfinite(error_harmonics(np.arange(5.0), 1e-3 * np.arange(5.0))))
+    assert error_harmonics(np.full(200, 0.4), 1e-4 * rng.standard_normal(200)) is None
+    assert error_harmonics(np.zeros(0), np.zeros(0)) is None
+    assert error_harmonics(np.zeros(1), np.zeros(1)) is None
+    assert error_harmonics(np.arange(5.0), 1e-3 * np.arange(5.0)) is None
+    few = error_harmonics(2 * math.pi * np.arange(5) / 5, 1e-3 * np.arange(5.0))
+    assert np.all(np.isfinite(few))
 
 
 # ---- the same figure from the data sheet, the calibration and the capture
@@ -186,9 +261,32 @@ def test_capture_and_calibrate_commands_report_the_same_figure(tmp_path):
     got = json.loads((tmp_path / "cap" / "summary.json").read_text())["angle_error"]
     rep = json.loads((tmp_path / "cal" / "calibration.json").read_text())
     assert rep["angle_error_before"] == got
+    # the example covers more than a turn after start-up: an ideal resolver's harmonics
+    assert 1 <= got["turns"] < 2 and max(got["harmonics_arcmin"][:3]) < 1e-3, got
     with np.load(tmp_path / "cap" / "trace.npz") as z:
         trace = {k: z[k] for k in ("t", "theta", "p_est")}
     pp = scn.load(None)["resolver"]["pole_pairs"]
     assert angle_error_stats(trace, pp, settle_s(trace)) == got
     h1, h2 = ds_accuracy.harmonics(*angle_error(trace, pp, settle_s(trace)))
     assert [h1 * ARCMIN_PER_RAD, h2 * ARCMIN_PER_RAD] == [got["h1_arcmin"], got["h2_arcmin"]]
+
+
+def test_a_capture_of_less_than_a_turn_reports_null_harmonics(tmp_path, capsys):
+    """``capture`` and ``calibrate --capture --apply`` of a capture covering less than a
+    turn after start-up: JSON null harmonics, ``turns`` < 1, the printed reason; the same
+    dict from both."""
+    from rdc.analysis.capture_io import example_capture, write_capture
+
+    path = tmp_path / "short.npz"
+    write_capture(path, example_capture(n_isr=400, speed_rpm=600.0))
+    assert main(["capture", str(path), "--out", str(tmp_path / "cap")]) == 0
+    cal = ["calibrate", "--capture", str(path), "--apply", "--out", str(tmp_path / "c")]
+    assert main(cal) == 0
+    got = json.loads((tmp_path / "cap" / "summary.json").read_text())["angle_error"]
+    rep = json.loads((tmp_path / "c" / "calibration.json").read_text())
+    assert rep["angle_error_before"] == got
+    assert got["h1_arcmin"] is got["h2_arcmin"] is got["harmonics_arcmin"] is None
+    assert 0 < got["turns"] < 1 and got["rms_arcmin"] > 0
+    out = capsys.readouterr().out
+    why = f"need one whole electrical turn (the capture after start-up covers {got['turns']:.2g})"
+    assert out.count(why) == 2, out
