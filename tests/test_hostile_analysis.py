@@ -299,6 +299,53 @@ def test_overlay_unknown_key_names_the_file(tmp_path, capsys):
     _refused(capsys, ["run", "--overlay", str(ov)], tmp_path / "run", f"(in the overlay {ov})")
 
 
+def _overlay_commands():
+    """Every command that takes ``--overlay``, with the positionals it needs."""
+    import argparse
+
+    from rdc.cli.parser import build_parser
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    return sorted(n for n, p in sub.choices.items() if "--overlay" in p._option_string_actions)
+
+
+def test_every_command_with_overlays_is_checked_below():
+    assert _overlay_commands() == [
+        "bode", "calibrate", "capture", "datasheet", "ranges", "run", "sil-header", "tune",
+        "vectors",
+    ]  # fmt: skip
+
+
+@pytest.mark.parametrize("command", _overlay_commands())
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        (
+            "[firmware]\nbandwidth_hz = 1e9\n",
+            "bandwidth_hz = 1000000000.0: must be a number in 10..4000",
+        ),
+        ('[firmware]\nbandwidth_hz = "fast"\n', "got a string"),
+        ('[firmware]\nrdc = "observr"\n', "did you mean"),
+        ("[run]\nduration_s = true\n", "run.duration_s = true: must be"),
+    ],
+    ids=["out-of-range", "wrong-type", "bad-choice", "bool"],
+)
+def test_overlay_bad_value_names_the_file(tmp_path, capsys, command, text, words):
+    ov = tmp_path / "cal.toml"
+    ov.write_text(text)
+    extra = {"bode": ["--response", "tracking"], "tune": ["--phase-margin", "45"]}.get(command, [])
+    if command == "capture":
+        src = tmp_path / "ok.csv"
+        write_capture(src, example_capture(n_isr=400))
+        extra = [str(src)]
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    argv = [command, *extra, "--overlay", str(ov)]
+    err = _refused(capsys, argv, out, words, f"(in the overlay {ov})")
+    assert err.count("\n") == 1, err
+
+
 # ---- a C ISR's outputs ---------------------------------------------------------------
 
 OUT_OF_RANGE = """#include "rdc_sil.h"

@@ -8,8 +8,8 @@ import tomllib
 
 from rdc.fmt import type_name as _type_name
 from rdc.scenario.reader import MAX_DIGITS, allowed_for, parse_toml, read_text
-from rdc.scenario.schema import ScenarioError
-from rdc.scenario.structure import check_structure
+from rdc.scenario.schema import FIELDS, ScenarioError
+from rdc.scenario.structure import check_structure, check_value
 
 __all__ = ["apply_overrides", "overlay_overrides", "parse_override"]
 
@@ -125,7 +125,8 @@ def overlay_overrides(paths):
     """The settings of overlay files (``--overlay FILE``, e.g. the ``calibration.toml`` of
     ``rdc-emu calibrate``) as ``(section, key, value)`` overrides, file after file (later
     files win when applied in order).  Each file is read as a scenario file (``load``'s
-    limits and errors); its keys are validated when the overrides are applied.
+    limits and errors); its keys and each value are checked here (the message names the
+    file), the rules between keys when the overrides are applied.
 
     Parameters
     ----------
@@ -142,7 +143,9 @@ def overlay_overrides(paths):
     ScenarioError
         As :func:`rdc.scenario.reader.read_text` and :func:`rdc.scenario.reader.parse_toml`;
         the name of a top-level entry that is not a table; an unknown section or key
-        (:func:`rdc.scenario.structure.check_structure`, the message naming the file).
+        (:func:`rdc.scenario.structure.check_structure`) or a value of the wrong type or
+        out of range (:func:`rdc.scenario.structure.check_value`), the message naming the
+        file.
     """
     out = []
     for path in paths:
@@ -151,7 +154,13 @@ def overlay_overrides(paths):
             if not isinstance(table, dict):
                 raise ScenarioError(section, table, f"a table [{section}] (in the overlay {path})")
         try:
-            check_structure(raw)  # an unknown section or key: the message names the file
+            # an unknown section or key, a value of the wrong type or out of its range:
+            # the message names the file (the rules between keys are checked once the
+            # whole scenario is known)
+            check_structure(raw)
+            for section, table in raw.items():
+                for k, v in table.items():
+                    check_value(FIELDS[section][k], v)
         except ScenarioError as e:
             raise ScenarioError(
                 e.key, e.value, e.allowed, f"{e.reason} (in the overlay {path})"

@@ -1,16 +1,18 @@
-"""The structure of a scenario document: its sections and keys are the schema's (unknown
-names refused with the closest valid one suggested).  Used by ``rdc.scenario.resolve`` for
-a whole document and by ``rdc.scenario.overrides`` for an overlay file (whose errors then
-name the file)."""
+"""The structure of a scenario document and its values: its sections and keys are the
+schema's (unknown names refused with the closest valid one suggested), each value of the
+key's type and in its range.  Used by ``rdc.scenario.resolve`` for a whole document and by
+``rdc.scenario.overrides`` for an overlay file (whose errors then name the file)."""
 
 from __future__ import annotations
 
 import difflib
+import math
 
+from rdc.fmt import fmt_value as _fmt_value
 from rdc.fmt import type_name as _type_name
 from rdc.scenario.schema import FIELDS, SCHEMA, SECTIONS, ScenarioError
 
-__all__ = ["check_structure", "suggest"]
+__all__ = ["check_structure", "check_value", "suggest"]
 
 
 def suggest(word, candidates):
@@ -84,3 +86,64 @@ def check_structure(raw):
         for key, value in table.items():
             if key not in FIELDS[name]:
                 raise _unknown_key(name, key, value)
+
+
+def check_value(field, v):
+    """Type- and range-check one value; return it converted (int -> float for floats).
+
+    Parameters
+    ----------
+    field : rdc.scenario.schema.Field
+        The key's declaration.
+    v : object
+        The value as TOML gave it.
+
+    Returns
+    -------
+    object
+        ``v``, an ``int`` converted to ``float`` for a float key.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the key, the value and what is allowed: a wrong type (``bool`` is never a
+        number; a float is not an integer), a string outside the choices (with the closest
+        one suggested), a non-finite float or a value out of range.
+    """
+    allowed = field.allowed()
+
+    def wrong_type():
+        return ScenarioError(field.name, v, allowed, f"must be {allowed}; got {_type_name(v)}")
+
+    if field.kind == "bool":
+        if not isinstance(v, bool):
+            raise wrong_type()
+        return v
+    if field.kind == "enum":
+        if not isinstance(v, str):
+            raise wrong_type()
+        if v not in field.choices:
+            hint = suggest(v, field.choices)
+            dym = f"; did you mean {_fmt_value(hint)}?" if hint else ""
+            raise ScenarioError(field.name, v, allowed, f"must be {allowed}{dym}")
+        return v
+    if isinstance(v, bool):
+        raise wrong_type()
+    if field.kind == "int":
+        if not isinstance(v, int):
+            raise wrong_type()
+        x = v
+    else:
+        if not isinstance(v, int | float):
+            raise wrong_type()
+        try:
+            x = float(v)
+        except OverflowError:  # an integer beyond the float range
+            raise ScenarioError(field.name, v, allowed) from None
+        if not math.isfinite(x):
+            raise ScenarioError(
+                field.name, v, allowed, f"must be {allowed}; got a non-finite value"
+            )
+    if not field.contains(x):
+        raise ScenarioError(field.name, v, allowed)
+    return x
