@@ -78,3 +78,12 @@ def test_c7_disturbance_observer_and_decoupling():
     assert m["max_abs_db_up_to_200hz"] <= 3.0, c7
     assert m["improvement"] >= 2.0, c7
     assert c7["passed"]
+
+
+@pytest.mark.parametrize("cid", sorted(paper_claims.REASONS))
+def test_reasons_say_what_is_measured_not_where_it_was_asked(cid):
+    """report.md's reasons stand on their own: no reference to a tracker, a vendor or a
+    document outside the repository."""
+    text = paper_claims.REASONS[cid].lower()
+    for word in ("issue", "ticket", "kollmorgen", "beckhoff", "mresbw", "http", "the paper"):
+        assert word not in text, (cid, word)

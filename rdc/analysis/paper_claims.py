@@ -79,17 +79,19 @@ def _run(*overrides):
 # Why each threshold is what it is (rendered in report.md beside the result).
 REASONS = {
     "C1": f"{C1_MAX_GAIN_ERROR_DB:g} dB and {C1_MAX_PHASE_ERROR_DEG:g} deg up to "
-    f"{C1_UP_TO_HZ / 1e3:g} kHz are the acceptance limits of the issue: the firmware "
-    "integrates at the ISR rate, so a 600 Hz loop at 16 kHz can only approximate the "
-    "continuous equation (1); the documented delay removes its first-order part.  The "
+    f"{C1_UP_TO_HZ / 1e3:g} kHz bound the measured gain and phase errors of the "
+    "implemented tracking loop against equation (1) with the documented delay: the "
+    "firmware integrates at the ISR rate, so a 600 Hz loop at 16 kHz can only approximate "
+    "the continuous equation (1); the delay removes its first-order part.  The "
     "measured gain error (0.96 dB at 1 kHz) is close to the limit: that is the "
     "discretisation, not measurement noise (the measurement equals the implemented "
     "discrete loop to 0.05 dB, tests/test_freqresp.py).",
-    "C2": "The industry default (Kollmorgen/Beckhoff MRESBW 600 Hz); "
-    f"{C2_TOLERANCE_PCT:g} % is the issue's "
-    "tolerance.  The placement solves for -3 dB of the implemented loop, so the residual "
-    "is measurement interpolation on the log grid.",
-    "C3": "The paper's ratio is about 200/125 = 1.6; 'clearly higher' is taken as at least "
+    "C2": "600 Hz is the default resolver bandwidth of the scenario; the measured -3 dB "
+    f"frequency of the implemented loop must lie within {C2_TOLERANCE_PCT:g} % of the "
+    "requested bandwidth.  The placement solves for -3 dB of the implemented loop, so the "
+    "residual is measurement interpolation on the log grid.",
+    "C3": "The claimed ratio of the measured bandwidths is about 200/125 = 1.6; 'clearly "
+    "higher' is taken as at least "
     f"{C3_MIN_RATIO:g}.  Both loops are tuned to the same {C3_PHASE_MARGIN_DEG:g} deg phase "
     "margin; their gain margins are "
     "reported beside.",
@@ -104,8 +106,9 @@ REASONS = {
     "prediction within 5 % and vanish (below 5 % of it) with K_IIRD.",
     "C7": "3 dB is the usual bandwidth criterion; the claim's 'above 200 Hz' is tested at "
     "200 Hz and the measured range is reported (the sweep stops at 600 Hz, the RDC "
-    "bandwidth).  A twofold smaller speed deviation after the load step is the issue's "
-    "criterion for 'improves dynamic stiffness'.",
+    "bandwidth).  'Improves dynamic stiffness' is measured as the peak speed deviation "
+    "after the load step, which must be at least twofold smaller with decoupling than "
+    "without.",
 }
 
 
