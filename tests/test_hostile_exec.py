@@ -367,3 +367,98 @@ def test_pool_workers_die_when_their_parent_is_killed(tmp_path):
             except ProcessLookupError:
                 pass
         p.wait(30)
+
+
+# ---- a local Dask cluster: nothing printed before a refusal; workers die with the sweep
+
+
+def test_a_bad_scheduler_prints_nothing_before_its_error(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    (tmp_path / "ok.toml").write_text(OK)
+    out = tmp_path / "out"
+    assert main(["sweep", str(tmp_path / "ok.toml"), "--out", str(out), "--scheduler", "x"]) == 2
+    got = capsys.readouterr()
+    assert got.out == ""
+    assert got.err.startswith("rdc-emu: error: --scheduler") and got.err.count("\n") == 1
+    assert "on Dask scheduler" not in got.err and "Traceback" not in got.err
+    assert not out.exists() and _temporaries(tmp_path) == []
+
+
+def test_a_bad_scenario_of_a_sweep_prints_nothing_before_its_error(tmp_path, capsys):
+    # every scenario is valid alone, one breaks a rule between keys (checked before running)
+    (tmp_path / "bad.toml").write_text(
+        OK.replace("[400.0, 800.0]", '[400.0, 800.0]\n"resolver.excitation_hz" = [8000.0, 10000.0]')
+    )
+    out = tmp_path / "out"
+    assert main(["sweep", str(tmp_path / "bad.toml"), "--out", str(out)]) == 2
+    got = capsys.readouterr()
+    assert got.out == "" and got.err.count("\n") == 1, got.err
+    assert got.err.startswith("rdc-emu: error:") and "scenarios" not in got.err
+    assert not out.exists()
+
+
+def test_local_cluster_workers_are_killed_by_the_kernel_with_their_parent(tmp_path):
+    pytest.importorskip("distributed")
+    from rdc.exec.dask_worker import death_signal
+
+    client, cluster = sweep_mod._dask_client(None, 1, str(tmp_path))
+    try:
+        got = client.run(death_signal)
+        pids = client.run(os.getppid)
+    finally:
+        client.close()
+        cluster.close()
+    assert list(got.values()) == [signal.SIGKILL]
+    assert list(pids.values()) == [os.getpid()]
+
+
+def _marked(mark):
+    """The pids of the live processes whose environment holds ``RDC_TEST_MARK=mark``."""
+    pids = []
+    for name in os.listdir("/proc"):
+        if not name.isdigit():
+            continue
+        try:
+            with open(f"/proc/{name}/environ", "rb") as f:
+                env = f.read().split(b"\0")
+        except OSError:  # gone, or not ours
+            continue
+        if f"RDC_TEST_MARK={mark}".encode() in env and _alive(int(name)):
+            pids.append(int(name))
+    return pids
+
+
+def test_sigkill_of_a_sweep_on_a_local_cluster_leaves_no_process(tmp_path):
+    pytest.importorskip("distributed")
+    if not sys.platform.startswith("linux"):
+        pytest.skip("/proc")
+    (tmp_path / "sw.toml").write_text(OK.replace("samples = 1", "samples = 500"))
+    mark = f"{os.getpid()}-{tmp_path.name}"
+    env = dict(os.environ, PYTHONPATH=os.getcwd(), RDC_TEST_MARK=mark)
+    argv = [sys.executable, "-m", "rdc.cli", "sweep", str(tmp_path / "sw.toml")]
+    argv += ["--out", str(tmp_path / "out"), "--workers", "2"]
+    p = subprocess.Popen(
+        argv, env=env, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+    )
+    try:
+        line = p.stderr.readline().decode()  # once the cluster is up and the sweep starts
+        assert line.startswith("rdc-emu sweep: 1000 scenarios"), line
+        deadline = time.monotonic() + 60
+        while len(_marked(mark)) < 3:  # the sweep and its two workers (at least)
+            assert p.poll() is None and time.monotonic() < deadline
+            time.sleep(0.05)
+        assert p.poll() is None  # mid-run
+        os.kill(p.pid, signal.SIGKILL)
+        p.wait(30)
+        deadline = time.monotonic() + 30
+        while _marked(mark) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert _marked(mark) == []
+    finally:  # nothing of this test left running, whatever failed
+        for pid in [p.pid, *_marked(mark)]:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        p.wait(30)
+        p.stderr.close()

@@ -73,10 +73,8 @@ def run(args):
     """
     from rdc.cli import options
     from rdc.errors import SweepError
-    from rdc.exec.sweep import check_run, print_scenario, run_sweep
-    from rdc.exec.sweep_store import plan_store
+    from rdc.exec.sweep import print_scenario, run_sweep
     from rdc.io.output import refuse_inputs_inside
-    from rdc.sim.pool import cores
 
     if args.index is not None:
         sys.stdout.write(print_scenario(args.target, args.index))
@@ -99,21 +97,15 @@ def run(args):
         refuse_inputs_inside(out, [os.path.join(os.path.dirname(args.target), sweep.base_path)])
     if s.firmware is not None:
         sweep.firmware = s.firmware
-    # refusals before the line below (run_sweep checks them again)
-    check_run(sweep, workers, scheduler, args.yes)
-    plan_store(out, sweep, force=args.force)
-    where = (
-        f"Dask scheduler {scheduler}"
-        if scheduler is not None
-        else f"a local Dask cluster of {workers} workers"
-        if workers is not None
-        else f"{cores()} local processes"
-    )
-    print(
-        f"rdc-emu sweep: {sweep.count} scenarios ({sweep.grid_size} grid points x "
-        f"{sweep.samples} samples) on {where} -> {out}/",
-        file=sys.stderr,
-    )
+    def started(where):
+        # run_sweep calls it once every refusal is behind (the settings, the scenarios, the
+        # store, the scheduler's connection): a refused sweep prints its error alone
+        print(
+            f"rdc-emu sweep: {sweep.count} scenarios ({sweep.grid_size} grid points x "
+            f"{sweep.samples} samples) on {where} -> {out}/",
+            file=sys.stderr,
+        )
+
     t0 = time.perf_counter()
     table = run_sweep(
         sweep,
@@ -123,6 +115,7 @@ def run(args):
         yes=args.yes,
         force=args.force,
         progress=sys.stderr,
+        started=started,
     )
     wall = time.perf_counter() - t0
     print_table(table, sweep, out, wall)

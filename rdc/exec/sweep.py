@@ -34,6 +34,7 @@ from contextlib import ExitStack, contextmanager
 
 from rdc import scenario as scn
 from rdc.errors import Interrupted
+from rdc.exec import dask_worker
 from rdc.exec.batch_build import validate_all
 from rdc.exec.sweep_plot import default_figure
 from rdc.exec.sweep_run import sweep_rows
@@ -90,6 +91,7 @@ def _dask_client(scheduler, workers, scratch=None):
                 "the address of a running Dask scheduler (tcp://HOST:PORT)",
                 f"cannot connect ({e}); must be the address of a running Dask scheduler",
             ) from None
+    # the workers die with this process, even killed outright (rdc.exec.dask_worker)
     cluster = LocalCluster(
         n_workers=workers,
         threads_per_worker=1,
@@ -97,8 +99,14 @@ def _dask_client(scheduler, workers, scratch=None):
         host="127.0.0.1",
         dashboard_address=None,
         local_directory=scratch,
+        preload=[dask_worker.__name__],
+        env={dask_worker.PARENT_ENV: str(os.getpid())},
     )
-    return Client(cluster), cluster
+    try:
+        return Client(cluster), cluster
+    except BaseException:
+        cluster.close()
+        raise
 
 
 #: Scenarios per Dask task at most (whole store batches; fewer when the sweep is small, so
@@ -224,6 +232,17 @@ def check_run(sweep, workers=None, scheduler=None, yes=False, client=None):
         _require_distributed("--scheduler" if scheduler else "--workers", scheduler or workers)
 
 
+def _where(client, scheduler, workers, processes):
+    """What runs the sweep, for the start-up line."""
+    if scheduler:
+        return f"Dask scheduler {scheduler}"
+    if workers:
+        return f"a local Dask cluster of {workers} workers"
+    if client is not None:
+        return "a connected Dask client"
+    return f"{processes or cores()} local processes"
+
+
 def _stopped_note(out, done, count):
     """What an interrupted sweep leaves in ``out`` (the command line's one line)."""
     return (
@@ -242,6 +261,7 @@ def run_sweep(
     progress=None,
     client=None,
     processes=None,
+    started=None,
 ):
     """Run (or resume) ``sweep`` into ``out``; returns the results as a pyarrow Table.
 
@@ -271,6 +291,10 @@ def run_sweep(
         A connected Dask client.
     processes : int >= 1, optional
         Local worker processes (default: all cores).
+    started : callable, optional
+        ``started(where)`` once everything has been checked and the executor is ready
+        (the Dask scheduler connected), before the first scenario runs: ``where`` says
+        what runs the sweep (``"4 local processes"``, ``"Dask scheduler tcp://..."``).
     """
     check_run(sweep, workers, scheduler, yes, client)
     validate_all(sweep)
@@ -296,6 +320,8 @@ def run_sweep(
         done = finished(out, sweep.count)
         todo = [b for b in batches(sweep.count) if b not in done]
         rows = [r for rs in done.values() for r in rs]
+        if started is not None:
+            started(_where(client, scheduler, workers, processes))
         try:
             with Progress(
                 sweep.count, "scenario", progress, initial=len(rows), desc="sweep"
