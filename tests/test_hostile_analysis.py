@@ -256,6 +256,55 @@ def test_calibrate_a_clipped_capture(tmp_path, capsys):
     )
 
 
+def _clipped_flat(tmp_path):
+    cap = example_capture(n_isr=400)
+    for k in ("sin", "cos"):
+        m = 0.8 * np.abs(cap[k]).max()
+        cap[k] = np.clip(cap[k], -m, m)
+    write_capture(tmp_path / "clip.npz", cap)
+    return [str(tmp_path / "clip.npz")]
+
+
+def _clipped_at_the_adc(tmp_path):
+    write_capture(tmp_path / "loud.npz", example_capture(n_isr=400))
+    return [str(tmp_path / "loud.npz"), "--scale", "3"]  # 3x the volts: codes at the rails
+
+
+@pytest.mark.parametrize(
+    "make, words",
+    [(_clipped_flat, "sin samples at exactly its maximum"), (_clipped_at_the_adc, "at a rail")],
+    ids=["flat-tops", "adc-rails"],
+)
+def test_capture_flags_what_calibrate_refuses(tmp_path, capsys, make, words):
+    """One clipping rule (rdc.analysis.capture.clipping): capture flags a clipped capture
+    (a warning line, summary.json's clipping), calibrate --capture refuses the same file."""
+    args = make(tmp_path)
+    out = tmp_path / "cap"
+    assert main(["capture", *args, "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("rdc-emu capture: warning: "), err
+    assert words in err and "clipped" in err
+    clip = json.loads((out / "summary.json").read_text())["clipping"]
+    assert clip["clipped"] is True
+    assert bool(clip["flat_tops"]) == (make is _clipped_flat)
+    assert (clip["adc_rail_samples"] > 0) == (make is _clipped_at_the_adc)
+    cal = ["calibrate", "--capture", args[0], *args[1:]]
+    _refused(capsys, cal, tmp_path / "cal", words, "clipped")
+
+
+def test_an_unclipped_capture_is_not_flagged(tmp_path, capsys):
+    write_capture(tmp_path / "ok.npz", example_capture(n_isr=400))
+    assert main(["capture", str(tmp_path / "ok.npz"), "--out", str(tmp_path / "cap")]) == 0
+    assert "warning" not in capsys.readouterr().err
+    clip = json.loads((tmp_path / "cap" / "summary.json").read_text())["clipping"]
+    assert clip == {
+        "clipped": False,
+        "flat_tops": [],
+        "adc_rail_samples": 0,
+        "saturated_demodulations": 0,
+    }
+
+
 @pytest.mark.parametrize(
     "argv, words",
     [

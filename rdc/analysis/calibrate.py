@@ -28,7 +28,7 @@ import numpy as np
 
 from firmware_model.runner import run_firmware
 from rdc import scenario as scn
-from rdc.analysis.capture import settle_s, trace_from_registers
+from rdc.analysis.capture import adc_clipping, flat_tops, settle_s, trace_from_registers
 from rdc.analysis.capture_io import capture_path
 from rdc.analysis.capture_resample import firmware_inputs, sample_offsets
 from rdc.analysis.signals import remove_mean_angle
@@ -216,11 +216,9 @@ def measure(sc, capture=None):
 
 def _refuse_clipped(compiled, adc_sin, adc_cos, regs, capture):
     """An ellipse fitted to clipped envelopes gives a wrong calibration: refuse (exit 2)
-    when an ADC code sits at a rail or the demodulation saturated in the fitted rows."""
-    top = (1 << compiled.config.adc_bits) - 1
-    rails = int(np.count_nonzero((adc_sin <= 0) | (adc_sin >= top)))
-    rails += int(np.count_nonzero((adc_cos <= 0) | (adc_cos >= top)))
-    sat = int(regs["sat_demod"][-1] - regs["sat_demod"][0]) if regs.size else 0
+    when an ADC code sits at a rail or the demodulation saturated in the fitted rows
+    (:func:`rdc.analysis.capture.adc_clipping`, the rule ``rdc-emu capture`` flags)."""
+    rails, sat = adc_clipping(compiled, adc_sin, adc_cos, regs)
     if rails or sat:
         raise scn.ScenarioError(
             "capture" if capture is not None else "scenario",
@@ -234,27 +232,18 @@ def _refuse_clipped(compiled, adc_sin, adc_cos, regs, capture):
         )
 
 
-CLIPPED_FRACTION = 0.01
-
-
 def _refuse_clipped_capture(cap):
-    """A capture clipped before the ADC (a scope's or amplifier's range) has flat tops at
-    the channel's extreme values, not ADC codes at a rail: refuse it (exit 2) as a clipped
-    calibration run is, when more than ``CLIPPED_FRACTION`` of the SIN or COS samples sit
-    exactly at the channel's maximum or minimum (an unclipped signal reaches them at
-    isolated samples: its envelope peaks once per turn)."""
-    for name in ("sin", "cos"):
-        v = np.asarray(cap[name])
-        flat = int(np.count_nonzero(v == v.max()) + np.count_nonzero(v == v.min()))
-        if flat > CLIPPED_FRACTION * v.size:
-            raise scn.ScenarioError(
-                "capture",
-                capture_path(cap),
-                "a capture whose SIN and COS are not clipped",
-                f"has {flat} of its {v.size} {name} samples at exactly its maximum "
-                f"{v.max():.6g} or minimum {v.min():.6g}: the signal is clipped (flat tops) and "
-                "an ellipse fit of it is wrong; capture it within the instrument's range",
-            )
+    """A capture clipped before the ADC (flat tops, :func:`rdc.analysis.capture.flat_tops`,
+    the rule ``rdc-emu capture`` flags): refuse it (exit 2) as a clipped calibration run
+    is."""
+    for f in flat_tops(cap):
+        raise scn.ScenarioError(
+            "capture",
+            capture_path(cap),
+            "a capture whose SIN and COS are not clipped",
+            f"{f['text']} and an ellipse fit of it is wrong; capture it within the "
+            "instrument's range",
+        )
 
 
 def _fit_or_refuse(x, y, capture):

@@ -2,6 +2,7 @@
 (``rdc.analysis.capture``), into ``trace.npz``, ``summary.json`` and ``plot.png``."""
 
 import os
+import sys
 
 MAP_HELP = "the capture's column names (CSV, NPZ) where not t, sin, cos, excitation, angle"
 SCALE_HELP = "volts per unit of the capture's SIN, COS and excitation values (1)"
@@ -58,7 +59,7 @@ def run(args):
     import numpy as np  # imported when the command runs, not for --help
 
     from firmware_model.registers import STATE_NAMES
-    from rdc.analysis.capture import run_capture, settle_s
+    from rdc.analysis.capture import run_capture_checked, settle_s
     from rdc.analysis.capture_io import COLUMNS, write_examples
     from rdc.analysis.signals import angle_error_stats
     from rdc.cli import options
@@ -77,7 +78,7 @@ def run(args):
     s = options.setup(args, _check(args))
     sc, cap = s.scenario, s.checked
     compiled = compile_firmware(sc)
-    trace, regs = run_capture(cap, sc, compiled)
+    trace, regs, clip = run_capture_checked(cap, sc, compiled)
     pp = sc["resolver"]["pole_pairs"]
     stats = angle_error_stats(trace, pp, settle_s(trace)) if "angle" in cap else None
     summary = {
@@ -92,6 +93,7 @@ def run(args):
         "isr_count": int(regs.size),
         "angle_error": stats,
         "faults": int(regs["faults"][-1]),
+        "clipping": {k: v for k, v in clip.items() if k != "text"},
     }
     with output_dir(out_dir, "capture", args.force) as tmp:
         arrays = dict(trace)
@@ -113,5 +115,11 @@ def run(args):
         print(
             f"  angle error (elec): rms {stats['rms_arcmin']:.3g} arcmin, 1st harmonic "
             f"{stats['h1_arcmin']:.3g}, 2nd {stats['h2_arcmin']:.3g} arcmin"
+        )
+    if clip["clipped"]:  # the rule calibrate --capture refuses by
+        print(
+            f"rdc-emu capture: warning: {path} {clip['text']}; the estimates and the angle "
+            "error are not the resolver's (summary.json: clipping)",
+            file=sys.stderr,
         )
     return 0
