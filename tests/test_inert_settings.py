@@ -188,3 +188,53 @@ def test_sweep_set_of_an_inert_key_is_refused():
     with pytest.raises(SweepError) as e:
         validate_all(loads_sweep(text))
     assert e.value.key == "firmware.kii"
+
+
+# ---- scenarios the commands derive set nothing inert --------------------------------
+
+
+def _inert_keys_at_defaults(sc):
+    """Every key the rest of ``sc`` makes inert holds its default."""
+    from rdc.scenario.schema import FIELDS
+
+    for e in EFFECTS:
+        section, key = e.key.split(".")
+        if inert_because(sc, e.key) is not None:
+            assert sc[section][key] == FIELDS[section][key].default, e.key
+    return True
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        ["firmware.feedforward=0.5"],
+        ["firmware.kii_fraction=0.2"],
+        ["firmware.kii=1e9", "firmware.feedforward=2"],
+        ["firmware.rdc=traditional"],
+    ],
+)
+def test_datasheet_match_resets_what_the_traditional_loop_does_not_read(overrides):
+    from rdc.analysis.datasheet import matched_scenario
+
+    base = scn.load(None, overrides)
+    sc = matched_scenario(base, 12)
+    assert sc["firmware"]["rdc"] == "traditional"
+    assert _inert_keys_at_defaults(sc)
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        ["motion.kind=ramp", "motion.acceleration_rps2=5", "motion.max_speed_rpm=100"],
+        ["motion.kind=step", "motion.start_s=0.01", "motion.amplitude_deg=5"],
+        ["motion.kind=chirp", "motion.amplitude_deg=5", "motion.frequency_hz=30"],
+        [],
+    ],
+)
+def test_calibrate_motion_leaves_no_motion_key_unused(overrides):
+    from rdc.analysis import calibrate as cal
+
+    sc = scn.load(None, overrides)
+    cal_sc = scn.load(None, [*overrides, *cal.motion_overrides(sc), *cal.neutral_overrides()])
+    assert cal_sc["motion"]["kind"] == "constant" and cal_sc["motion"]["speed_rpm"] > 0
+    assert _inert_keys_at_defaults(cal_sc)

@@ -164,7 +164,8 @@ def neutral_overrides():
 
 def motion_overrides(sc):
     """Prescribed slow constant-speed motion over ``TURNS`` electrical turns after
-    ``SETTLE_S``; the command and disturbance back at their defaults (unused).
+    ``SETTLE_S``; the other ``[motion]`` keys, the command and the disturbance back at
+    their defaults (unused).
 
     Parameters
     ----------
@@ -172,12 +173,16 @@ def motion_overrides(sc):
         The resolved scenario.
     """
     pp = sc["resolver"]["pole_pairs"]
-    out = [(s, f.key, f.default) for s in ("command", "disturbance") for f in FIELDS[s].values()]
+    # every [motion] key at its default but the two of the constant speed: the others are
+    # not read under it (the inert-settings rule, rdc.scenario.rules.EFFECTS, refuses them)
+    out = [
+        (s, f.key, f.default)
+        for s in ("command", "disturbance", "motion")
+        for f in FIELDS[s].values()
+    ]
     out += [
         ("motion", "kind", "constant"),
         ("motion", "speed_rpm", 60.0 / (TURN_S * pp)),
-        ("motion", "amplitude_deg", 0.0),
-        ("motion", "frequency_hz", 0.0),
         ("run", "duration_s", SETTLE_S + TURNS * TURN_S),
         ("run", "decimate", 1),
         ("run", "record", True),

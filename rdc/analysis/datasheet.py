@@ -44,6 +44,8 @@ from rdc.analysis.ds_ka import ka_figures, ka_jobs
 from rdc.analysis.ds_noise import noise_figures, noise_jobs
 from rdc.analysis.ds_rate import bisect_rate, rate_figure, rate_jobs
 from rdc.analysis.ds_steps import settling_figures, settling_jobs
+from rdc.scenario.rules import EFFECTS
+from rdc.scenario.schema import FIELDS
 
 #: The figures, in the order of the table: (key, parameter, unit).
 ROWS = (
@@ -135,8 +137,15 @@ def matched_scenario(base, bits):
         The AD2S1210's resolution setting [bit].
     """
     t1, _, ka = TABLE_29[bits]
+    fw = dict(rdc="traditional", kp=ka * t1, ki=ka, kii=None)
+    # the observer's own settings back at their defaults: the traditional loop does not
+    # read them (the inert-settings rule, rdc.scenario.rules.EFFECTS, refuses them set)
+    for e in EFFECTS:
+        if "firmware.rdc" in e.by:
+            key = e.key.split(".")[1]
+            fw[key] = FIELDS["firmware"][key].default
     try:
-        return scn.derive(base, {"firmware": dict(rdc="traditional", kp=ka * t1, ki=ka, kii=None)})
+        return scn.derive(base, {"firmware": fw})
     except scn.ScenarioError as e:
         raise scn.ScenarioError(
             "--match",

@@ -85,7 +85,9 @@ def apply_overrides(raw, overrides):
     raw : dict
         The parsed TOML document; modified in place.
     overrides : iterable of str or (section, key, value)
-        ``section.key=value`` texts (:func:`parse_override`) or triples.
+        ``section.key=value`` texts (:func:`parse_override`) or triples; a triple's value
+        ``None`` removes the key (its default applies, as ``None`` in a resolved scenario
+        says).
 
     Returns
     -------
@@ -117,7 +119,10 @@ def apply_overrides(raw, overrides):
                 f"must be a table [{section}], not "
                 f"{_type_name(table)} (while applying the override {section}.{key})",
             )
-        table[key] = value
+        if value is None and not isinstance(item, str):
+            table.pop(key, None)  # a triple's None: the key's default (as a resolved None)
+        else:
+            table[key] = value
     return raw
 
 
