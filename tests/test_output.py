@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from rdc.cli import main
+from rdc.errors import Interrupted
 from rdc.io import output
 
 SHORT = ["--set", "run.duration_s=0.02"]
@@ -372,3 +373,44 @@ def test_progress_is_quiet_off_a_terminal(capsys):
         bar.update(4, "half")
         bar.update(6)
     assert buf.getvalue() == "" and capsys.readouterr() == ("", "")
+
+
+class _SignalInFinalizer:
+    """Collected at once; its ``__del__`` receives SIGTERM (where Python ignores
+    exceptions, as in a process pool's closing pipes)."""
+
+    def __del__(self):
+        os.kill(os.getpid(), signal.SIGTERM)
+        for _ in range(100):  # the handler runs here, inside __del__
+            pass
+
+
+def test_a_signal_inside_a_finalizer_is_not_lost(capfd):
+    from rdc.io.output import signals_raise
+
+    with pytest.raises(Interrupted) as e:
+        with signals_raise():
+            _SignalInFinalizer()
+            deadline = time.monotonic() + 30
+            while time.monotonic() < deadline:  # delivered again: it raises here
+                pass
+    assert e.value.signum == signal.SIGTERM
+    assert "Exception ignored" not in capfd.readouterr().err
+
+
+def test_a_child_forked_before_its_signal_set_up_dies_of_the_signal(capfd):
+    from rdc.io.output import signals_raise
+
+    with signals_raise():
+        pid = os.fork()
+        if pid == 0:  # the child: whatever happens, it never returns into pytest
+            try:
+                os.kill(os.getpid(), signal.SIGTERM)
+                for _ in range(10**6):
+                    pass
+                os._exit(0)
+            except BaseException:
+                os._exit(7)
+        _, status = os.waitpid(pid, 0)
+    assert os.WIFSIGNALED(status) and os.WTERMSIG(status) == signal.SIGTERM, status
+    assert "Traceback" not in capfd.readouterr().err

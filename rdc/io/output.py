@@ -54,20 +54,59 @@ def signals_raise():
     interrupt wins wherever it lands: when it raised inside code whose own cleanup then
     failed with another exception (``zipfile`` refuses to close an archive whose member
     was being written: a ValueError), that exception is replaced by the
-    :class:`Interrupted`, so the command still exits ``128 + signum`` with one line.
+    :class:`Interrupted`, so the command still exits ``128 + signum`` with one line; when it
+    raised inside a finalizer, where Python ignores exceptions (``Exception ignored in``),
+    the signal is delivered again, to raise where the command runs.  A child forked in the
+    meantime (a pool worker before its own set-up) dies of the signal instead.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     fired = []
+    owner = os.getpid()
 
     def handler(signum, frame):
+        if os.getpid() != owner:
+            # a child forked from here (a pool worker) before its own signal set-up: it
+            # dies of the signal, as it would have without us (no traceback of a child)
+            signal.signal(signum, signal.SIG_DFL)
+            os.kill(os.getpid(), signum)
+            return
+        if frame is not None and frame.f_code is unraisable.__code__:
+            redeliver(signum)  # delivered again from the hook but handled in it: later
+            return
         if fired:
             return
         fired.append(signum)
         raise Interrupted(signum)
 
+    previous_hook = sys.unraisablehook
+    in_hook = []
+
+    def redeliver(signum):
+        def later():
+            while in_hook:
+                time.sleep(0.001)
+            os.kill(owner, signum)
+
+        threading.Thread(target=later, name="rdc-emu signal", daemon=True).start()
+
+    def unraisable(u):
+        # the signal raised inside a finalizer or a __del__ (a closing pipe of a process
+        # pool), where Python ignores exceptions: sent again once the hook has returned,
+        # to be handled at the main thread's next check (inside another finalizer: again)
+        if isinstance(u.exc_value, Interrupted) and os.getpid() == owner:
+            in_hook.append(1)
+            try:
+                fired.clear()
+                redeliver(u.exc_value.signum)
+            finally:
+                in_hook.clear()
+            return
+        previous_hook(u)
+
     old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    sys.unraisablehook = unraisable
     try:
         yield
     except Interrupted:
@@ -77,6 +116,7 @@ def signals_raise():
             raise Interrupted(fired[0]) from e
         raise
     finally:
+        sys.unraisablehook = previous_hook
         for s, h in old.items():
             signal.signal(s, h)
 
