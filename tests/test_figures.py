@@ -131,6 +131,45 @@ def test_open_loop_bode_marks_its_margins(tmp_path, capsys):
         assert any(lab.startswith("gain margin ") for lab in labels)
 
 
+def _open_loop(f, fc, tau):
+    """A synthetic velocity open loop: an integrator crossing 0 dB at ``fc``, a delay."""
+    s = 2j * np.pi * f
+    return (2 * np.pi * fc / s) * (1 + 2 * np.pi * fc / 4 / s) * np.exp(-s * tau)
+
+
+def test_paper_c3_open_loops_mark_each_loops_margins(tmp_path, monkeypatch):
+    """c3_open_loops.png marks each loop's crossover, phase and gain margins (as bode
+    velocity-open does), in its curve's colour; the figure stays legible.  The tuning is
+    replaced by synthetic loops (the real one takes a minute): this is the figure's test."""
+    from rdc.analysis import margins as mg
+    from rdc.analysis import paper_claims
+
+    f = np.geomspace(20.0, 2500.0, 48)
+
+    def tune(sc, phase_margin, freqs=None):
+        fc, tau = (190.0, 3e-4) if sc["firmware"]["rdc"] == "traditional" else (430.0, 2e-4)
+        h = _open_loop(f, fc, tau)
+        m = mg.margin_marks(f, h)
+        return {
+            "kvp": 1.0,
+            "measured": {k: m[k] for k in ("crossover_hz", "phase_margin_deg", "gain_margin_db")},
+            "analytic": {"gain_margin_db": m["gain_margin_db"]},
+            "f": f,
+            "L": h,
+            "reliable": np.ones(f.size, bool),
+        }
+
+    monkeypatch.setattr(paper_claims.tuning, "tune_velocity_gain", tune)
+    with capture_figures() as found:
+        paper_claims.claim_c3(tmp_path)
+    assert [os.path.basename(p) for p, _ in found] == ["c3_open_loops.png"]
+    assert found[0][1] == []
+    labels = found.labels[0]
+    for loop in ("traditional RDC", "observer"):
+        for what in ("crossover ", "phase margin ", "gain margin "):
+            assert any(lab.startswith(f"{loop}: {what}") for lab in labels), (loop, what)
+
+
 def test_checker_finds_a_legend_over_data():
     """The checks can fail: a legend placed over the only line is found."""
     from matplotlib.figure import Figure

@@ -257,6 +257,10 @@ def claim_c3(out_dir=None, phase_margin=C3_PHASE_MARGIN_DEG):
             ],
             f"C3: velocity open loops tuned for {phase_margin:g} deg phase margin",
             _fig(out_dir, "c3_open_loops.png"),
+            marks=[
+                mg.margin_marks(res[m]["f"], res[m]["L"], res[m]["reliable"])
+                for m in ("traditional", "observer")
+            ],
         )
     return out
 

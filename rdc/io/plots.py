@@ -357,7 +357,8 @@ def bode_plot(f, curves, title, path, ylabel="magnitude [dB]", marks=None):
     both panels; the legend lies under the panels.  ``marks`` (an open loop's
     ``rdc.analysis.margins.margin_marks``) adds the 0 dB and -180 deg lines, the
     crossover, the phase margin and the gain margin (or that no phase crossover lies in
-    the measured range).
+    the measured range); a list of them, one per curve (None: not marked), marks several
+    open loops, each in its curve's colour and named by its label.
 
     Parameters
     ----------
@@ -370,11 +371,12 @@ def bode_plot(f, curves, title, path, ylabel="magnitude [dB]", marks=None):
         The PNG file written.
     ylabel : str
         The magnitude axis label.
-    marks : dict or None
-        The margins to mark.
+    marks : dict or list of (dict or None) or None
+        The margins to mark (of the one open loop, or of each curve).
     """
     fig = new_figure(figsize=(9, 8), layout="constrained")
     ax = fig.subplots(2, 1, sharex=True)
+    drawn = []  # (label, colour) of each curve
     for c in curves:
         ok = None
         if len(c) == 5:
@@ -391,10 +393,12 @@ def bode_plot(f, curves, title, path, ylabel="magnitude [dB]", marks=None):
         if ok is None or np.all(ok):
             (line,) = ax[0].semilogx(fc, mag, style, label=label, lw=1.2, ms=4)
             ax[1].semilogx(fc, ph, style, color=line.get_color(), lw=1.2, ms=4)
+            drawn.append((label, line.get_color()))
             continue
         ok = np.asarray(ok, bool)
         (line,) = ax[0].semilogx(fc[ok], mag[ok], style, label=label, lw=1.2, ms=4)
         ax[1].semilogx(fc[ok], ph[ok], style, color=line.get_color(), lw=1.2, ms=4)
+        drawn.append((label, line.get_color()))
         hollow = dict(ls="none", marker="o", mfc="none", color=line.get_color(), ms=5)
         ax[0].semilogx(
             fc[~ok],
@@ -403,8 +407,12 @@ def bode_plot(f, curves, title, path, ylabel="magnitude [dB]", marks=None):
             **hollow,
         )
         ax[1].semilogx(fc[~ok], ph[~ok], **hollow)
-    if marks is not None:
+    if isinstance(marks, dict):
         _margin_marks(ax, marks)
+    elif marks is not None:
+        for m, (label, colour) in zip(marks, drawn, strict=False):
+            if m is not None:
+                _margin_marks(ax, m, colour, label.split(",")[0])
     ax[0].set_ylabel(ylabel)
     ax[1].set_ylabel("phase [deg]")
     ax[1].set_xlabel("frequency [Hz]")
@@ -416,44 +424,48 @@ def bode_plot(f, curves, title, path, ylabel="magnitude [dB]", marks=None):
     fig.savefig(path, dpi=110)
 
 
-def _margin_marks(ax, m):
-    """The open loop's margins on a Bode plot's panels ``ax`` (magnitude, phase)."""
+def _margin_marks(ax, m, colour=None, name=None):
+    """The open loop's margins on a Bode plot's panels ``ax`` (magnitude, phase): in black,
+    red and purple, or with ``colour`` (its curve's) all in that colour, the labels
+    starting with ``name``."""
     ax[0].axhline(0.0, color="0.4", lw=0.8, zorder=1)
     ax[1].axhline(-180.0, color="0.4", lw=0.8, zorder=1)
+    pre = f"{name}: " if name else ""
     fc, pm = m.get("crossover_hz"), m.get("phase_margin_deg")
     top = m.get("measured_to_hz")
     if fc is not None:
         for a in ax:
-            a.axvline(fc, color="k", ls=":", lw=1.0, label=f"crossover {fc:.4g} Hz")
+            a.axvline(fc, color=colour or "k", ls=":", lw=1.0, label=f"{pre}crossover {fc:.4g} Hz")
         if pm is not None:
             ax[1].plot(
                 [fc, fc],
                 [-180.0, pm - 180.0],
-                color="tab:red",
+                color=colour or "tab:red",
                 lw=3,
                 alpha=0.7,
                 solid_capstyle="butt",
-                label=f"phase margin {pm:.3g} deg",
+                label=f"{pre}phase margin {pm:.3g} deg",
             )
     else:
-        ax[0].plot([], [], " ", label=f"no 0 dB crossing below {top:.4g} Hz: no crossover")
+        ax[0].plot([], [], " ", label=f"{pre}no 0 dB crossing below {top:.4g} Hz: no crossover")
     f180, gm = m.get("phase_crossover_hz"), m.get("gain_margin_db")
     if f180 is not None and gm is not None:
         ax[0].plot(
             [f180, f180],
             [-gm, 0.0],
-            color="tab:purple",
+            color=colour or "tab:purple",
             lw=3,
-            alpha=0.8,
+            alpha=0.8 if colour is None else 0.45,
             solid_capstyle="butt",
-            label=f"gain margin {gm:.3g} dB at {f180:.4g} Hz",
+            label=f"{pre}gain margin {gm:.3g} dB at {f180:.4g} Hz",
         )
     elif top is not None:
         ax[1].plot(
             [],
             [],
             " ",
-            label=f"gain margin not measured: no phase crossover (-180 deg) below {top:.4g} Hz",
+            label=f"{pre}gain margin not measured: no phase crossover (-180 deg) below "
+            f"{top:.4g} Hz",
         )
 
 
