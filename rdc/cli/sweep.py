@@ -97,6 +97,7 @@ def run(args):
         refuse_inputs_inside(out, [os.path.join(os.path.dirname(args.target), sweep.base_path)])
     if s.firmware is not None:
         sweep.firmware = s.firmware
+
     def started(where):
         # run_sweep calls it once every refusal is behind (the settings, the scenarios, the
         # store, the scheduler's connection): a refused sweep prints its error alone
