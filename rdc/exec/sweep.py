@@ -320,9 +320,9 @@ def run_sweep(
         done = finished(out, sweep.count)
         todo = [b for b in batches(sweep.count) if b not in done]
         rows = [r for rs in done.values() for r in rs]
-        if started is not None:
-            started(_where(client, scheduler, workers, processes))
         try:
+            if started is not None:
+                started(_where(client, scheduler, workers, processes))
             with Progress(
                 sweep.count, "scenario", progress, initial=len(rows), desc="sweep"
             ) as bar:
