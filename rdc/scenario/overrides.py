@@ -8,8 +8,8 @@ import tomllib
 
 from rdc.fmt import type_name as _type_name
 from rdc.scenario.reader import MAX_DIGITS, allowed_for, parse_toml, read_text
-from rdc.scenario.schema import ScenarioError
-from rdc.scenario.structure import check_structure
+from rdc.scenario.schema import FIELDS, ScenarioError
+from rdc.scenario.structure import check_structure, check_value
 
 __all__ = ["apply_overrides", "overlay_overrides", "parse_override"]
 
@@ -85,7 +85,9 @@ def apply_overrides(raw, overrides):
     raw : dict
         The parsed TOML document; modified in place.
     overrides : iterable of str or (section, key, value)
-        ``section.key=value`` texts (:func:`parse_override`) or triples.
+        ``section.key=value`` texts (:func:`parse_override`) or triples; a triple's value
+        ``None`` removes the key (its default applies, as ``None`` in a resolved scenario
+        says).
 
     Returns
     -------
@@ -117,7 +119,10 @@ def apply_overrides(raw, overrides):
                 f"must be a table [{section}], not "
                 f"{_type_name(table)} (while applying the override {section}.{key})",
             )
-        table[key] = value
+        if value is None and not isinstance(item, str):
+            table.pop(key, None)  # a triple's None: the key's default (as a resolved None)
+        else:
+            table[key] = value
     return raw
 
 
@@ -125,7 +130,8 @@ def overlay_overrides(paths):
     """The settings of overlay files (``--overlay FILE``, e.g. the ``calibration.toml`` of
     ``rdc-emu calibrate``) as ``(section, key, value)`` overrides, file after file (later
     files win when applied in order).  Each file is read as a scenario file (``load``'s
-    limits and errors); its keys are validated when the overrides are applied.
+    limits and errors); its keys and each value are checked here (the message names the
+    file), the rules between keys when the overrides are applied.
 
     Parameters
     ----------
@@ -142,7 +148,9 @@ def overlay_overrides(paths):
     ScenarioError
         As :func:`rdc.scenario.reader.read_text` and :func:`rdc.scenario.reader.parse_toml`;
         the name of a top-level entry that is not a table; an unknown section or key
-        (:func:`rdc.scenario.structure.check_structure`, the message naming the file).
+        (:func:`rdc.scenario.structure.check_structure`) or a value of the wrong type or
+        out of range (:func:`rdc.scenario.structure.check_value`), the message naming the
+        file.
     """
     out = []
     for path in paths:
@@ -151,7 +159,13 @@ def overlay_overrides(paths):
             if not isinstance(table, dict):
                 raise ScenarioError(section, table, f"a table [{section}] (in the overlay {path})")
         try:
-            check_structure(raw)  # an unknown section or key: the message names the file
+            # an unknown section or key, a value of the wrong type or out of its range:
+            # the message names the file (the rules between keys are checked once the
+            # whole scenario is known)
+            check_structure(raw)
+            for section, table in raw.items():
+                for k, v in table.items():
+                    check_value(FIELDS[section][k], v)
         except ScenarioError as e:
             raise ScenarioError(
                 e.key, e.value, e.allowed, f"{e.reason} (in the overlay {path})"
