@@ -110,9 +110,11 @@ def check_value(field, v):
         number; a float is not an integer), a string outside the choices (with the closest
         one suggested), a non-finite float or a value out of range.
     """
-    allowed = field.allowed()
+    # (the allowed-values text is built only for a message: a sweep checks every value of
+    # every scenario)
 
     def wrong_type():
+        allowed = field.allowed()
         return ScenarioError(field.name, v, allowed, f"must be {allowed}; got {_type_name(v)}")
 
     if field.kind == "bool":
@@ -125,6 +127,7 @@ def check_value(field, v):
         if v not in field.choices:
             hint = suggest(v, field.choices)
             dym = f"; did you mean {_fmt_value(hint)}?" if hint else ""
+            allowed = field.allowed()
             raise ScenarioError(field.name, v, allowed, f"must be {allowed}{dym}")
         return v
     if isinstance(v, bool):
@@ -139,11 +142,12 @@ def check_value(field, v):
         try:
             x = float(v)
         except OverflowError:  # an integer beyond the float range
-            raise ScenarioError(field.name, v, allowed) from None
+            raise ScenarioError(field.name, v, field.allowed()) from None
         if not math.isfinite(x):
+            allowed = field.allowed()
             raise ScenarioError(
                 field.name, v, allowed, f"must be {allowed}; got a non-finite value"
             )
     if not field.contains(x):
-        raise ScenarioError(field.name, v, allowed)
+        raise ScenarioError(field.name, v, field.allowed())
     return x
