@@ -97,6 +97,43 @@ def _firmware(st, p, adc_s, adc_c, i_fb, v_cmd, tables):
     return st.v_o
 
 
+@njit(cache=False, inline="always")
+def _stub_isr(k, keep, row, t_rec, t_ev, fw, adc_s, adc_c, cfg, loop, scales, cmd, rec):
+    """No firmware: the command stays zero (the pending-command shift kept)."""
+    loop.pend2 = loop.pend1
+    loop.pend1 = loop.pend0
+    loop.pend0 = 0.0
+
+
+@njit(cache=False, _nrt=False)
+def _loop_without_firmware(k0, n, noise, fw, plant, sched, cfg, loop, scales, motion, cmd, dist,
+                           rec):  # fmt: skip
+    tl.event_loop(k0, n, noise, fw.adc, fw, plant, sched, cfg, loop, scales, motion, cmd, dist,
+                  rec, _stub_isr)  # fmt: skip
+
+
+def _kernel_args(model):
+    """Fresh inputs of one kernel call over the whole run (noise drawn here, not timed)."""
+    args, _ = kernel_inputs(model, 1, model.n_isr, False, False)  # one row: the first ISR's
+    noise = np.random.default_rng(1).standard_normal((model.n_isr, 1, 2)) * 0.003
+    return (0, model.n_isr, noise, *args), {}
+
+
+@pytest.mark.parametrize("firmware", [True, False])
+def test_loop_kernel_alone(benchmark, firmware):
+    """The closed-loop kernel in one call (no Python chunk loop, the noise drawn before), with the
+    firmware ISR and with a stub in its place: their difference is the firmware's cost
+    inside the loop."""
+    model = build(scenario.load(None, SETS + ["run.record=false"]))
+    kernel = tl.closed_loop_kernel if firmware else _loop_without_firmware
+    a, _ = _kernel_args(model)
+    kernel(*a)  # compile outside the timing
+    benchmark.pedantic(kernel, setup=lambda: _kernel_args(model), rounds=5, iterations=1)
+    what = "the firmware ISR" if firmware else "a stub ISR (no firmware)"
+    record(benchmark, f"stage: closed-loop kernel, one call, with {what}", model.n_isr,
+           sim_seconds=N_SECONDS, ref=None)  # fmt: skip
+
+
 @pytest.fixture(scope="module")
 def run():
     """A recorded default run with golden-vector inputs: the stages' realistic inputs."""
