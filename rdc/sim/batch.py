@@ -213,8 +213,12 @@ def _group(models):
 def _run_group(models):
     """Run models of one ``group_key`` in batch-kernel calls of ``CHUNK`` ISRs."""
     args, n_s = _group(models)
-    rngs = [np.random.default_rng(m.scenario["run"]["seed"]) for m in models]
     sigmas = [float(m.resolver["noise_v_rms"]) for m in models]
+    # a generator only where noise is drawn (seeding one costs ~30 us; zero noise draws none)
+    rngs = [
+        np.random.default_rng(m.scenario["run"]["seed"]) if s > 0 else None
+        for m, s in zip(models, sigmas, strict=True)
+    ]
     n = models[0].n_isr
     done = 0
     while done < n:
