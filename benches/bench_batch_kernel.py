@@ -48,9 +48,10 @@ def _kernel_only(models):
     for s in range(0, len(models), per):
         part = models[s : s + per]
         args, n_s = batch._group(part)
-        noise = np.zeros((len(part), ISRS, n_s, 2))
+        noise = np.zeros((1, ISRS, n_s, 2))  # the scenarios have no noise: row 0
+        rows = np.zeros(len(part), np.int64)
         t0 = time.perf_counter()
-        batch.batch_kernel(0, ISRS, noise, *args)
+        batch.batch_kernel(0, ISRS, noise, rows, *args)
         total += time.perf_counter() - t0
     return total
 

@@ -97,7 +97,8 @@ def group_key(model):
 
 
 @njit(cache=True, _nrt=False)
-def batch_kernel(k0, n, noise, fw, plant, sched, cfg, loop, scales, motion, cmd, dist, rec):
+def batch_kernel(k0, n, noise, noise_row, fw, plant, sched, cfg, loop, scales, motion, cmd, dist,
+                 rec):  # fmt: skip
     """Advance every scenario of a batch by ``n`` ISRs from ISR ``k0``.
 
     The arguments are those of ``rdc.sim.timeline.closed_loop_kernel`` with one entry per
@@ -113,8 +114,11 @@ def batch_kernel(k0, n, noise, fw, plant, sched, cfg, loop, scales, motion, cmd,
         Index of the chunk's first ISR (the same for every scenario).
     n : int >= 0
         Number of ISRs.
-    noise : ndarray of float64, shape (B, n, N, 2)
-        Each scenario's SIN/COS input noise of the chunk [V].
+    noise : ndarray of float64, shape (R, n, N, 2)
+        The SIN/COS input noise of the chunk [V]: row 0 zeros, one row per scenario with
+        noise.
+    noise_row : ndarray of int64, shape (B,)
+        Each scenario's row of ``noise`` (0: no noise).
     fw : Firmware
         ``state`` (B,), ``state_words`` (B, W), ``params`` (B,); the rest shared.
     plant : Plant
@@ -129,7 +133,7 @@ def batch_kernel(k0, n, noise, fw, plant, sched, cfg, loop, scales, motion, cmd,
     """
     finite = rec.finite
     tr = rec.trace
-    for i in range(noise.shape[0]):
+    for i in range(noise_row.shape[0]):
         c = cfg[i]
         c.row_base = k0 // c.decimate
         for r in range(N_PLANT_ROWS):
@@ -150,8 +154,8 @@ def batch_kernel(k0, n, noise, fw, plant, sched, cfg, loop, scales, motion, cmd,
             rec.metrics[i],
         )  # fmt: skip
         tl.event_loop(
-            k0, n, noise[i], f.adc, f, p, s, c, loop[i], scales[i], motion[i], cmd[i], dist[i],
-            r1, tl._run_isr,
+            k0, n, noise[noise_row[i]], f.adc, f, p, s, c, loop[i], scales[i], motion[i], cmd[i],
+            dist[i], r1, tl._run_isr,
         )  # fmt: skip
         for r in range(N_PLANT_ROWS):
             for j in range(tr.shape[1]):
@@ -220,14 +224,16 @@ def _run_group(models):
         for m, s in zip(models, sigmas, strict=True)
     ]
     n = models[0].n_isr
+    noisy = [i for i, sigma in enumerate(sigmas) if sigma > 0]
+    noise_row = np.zeros(len(models), np.int64)
+    noise_row[noisy] = np.arange(1, len(noisy) + 1)
     done = 0
     while done < n:
         m = min(CHUNK, n - done)
-        noise = np.zeros((len(models), m, n_s, 2))
-        for i, (rng, sigma) in enumerate(zip(rngs, sigmas, strict=True)):
-            if sigma > 0:  # drawn as rdc.sim.driver.run_chunks draws it
-                noise[i] = rng.standard_normal((m, n_s, 2)) * sigma
-        batch_kernel(done, m, noise, *args)
+        noise = np.zeros((len(noisy) + 1, m, n_s, 2))  # row 0: the scenarios without noise
+        for r, i in enumerate(noisy):  # drawn as rdc.sim.driver.run_chunks draws it
+            noise[r + 1] = rngs[i].standard_normal((m, n_s, 2)) * sigmas[i]
+        batch_kernel(done, m, noise, noise_row, *args)
         done += m
     fw, out = args[0], args[-1]
     return [
