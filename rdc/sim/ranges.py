@@ -88,15 +88,17 @@ assert set(SPECS) == set(REG_NAMES), "every state register needs a range spec"
 HIST_BINS = 65  # bit lengths 0..64 (int32 registers use 0..32)
 
 # Columns of ``Collector.spec`` (settings) and ``Collector.acc`` (running state).
-S_WORD, S_HALF, S_WRAP, S_CLAMP, S_LO, S_HI = range(6)
+S_WORD, S_SHIFT, S_WRAP, S_CLAMP, S_LO, S_HI = range(6)
 A_MIN, A_MAX, A_MIN_ISR, A_MAX_ISR, A_SAT, A_WRAPS, A_PREV, A_N = range(8)
-# ``S_HALF``: the register is the whole int64 word (-1), its low (0) or high (1) int32.
-# ``Collector.fill``: [rows in ``buf``, ISR index of its first row].
-# ``buf`` (n_words, BLOCK): the state words of up to BLOCK ISRs, one column an ISR (the
-# ISR only copies its words, ~30 stores; ``flush`` then reduces each register's row in
-# tight loops: a per-ISR pass over 41 registers with their branches cost ~1 us an ISR).
+# ``S_WORD``: the register's state word; ``S_SHIFT``: -1 for an int64 register (the whole
+# word), else the int32's shift in it (0: the low half, 32: the high).
+# ``Collector.fill``: [ISRs of the block so far, ISR index of its first].  ``buf`` (n_words,
+# BLOCK): the state words of up to BLOCK ISRs, one column an ISR (the ISR only copies its
+# ~30 words); ``flush`` then reduces each register's row in tight loops that vectorise
+# (an int32 register in int32 lanes, 8 an AVX2 vector): a per-ISR pass over the registers
+# with their branches cost ~1 us an ISR.  ``vals32``, ``mags``: int32 and int64 scratch.
 BLOCK = 128
-Collector = namedtuple("Collector", "spec acc hist buf fill vals")
+Collector = namedtuple("Collector", "spec acc hist buf fill vals32 mags")
 
 
 def container_bits(name):
@@ -130,6 +132,31 @@ def clamp_limits(name, params):
     return clamp
 
 
+def _layout():
+    """The parameter-free part of every collector's ``spec`` (the clamps that depend on
+    the parameters apart) and the histogram's bins of each register."""
+    spec = np.zeros((len(REG_NAMES), 6), np.int64)
+    for r, name in enumerate(REG_NAMES):
+        offset = STATE_DTYPE.fields[name][1]
+        spec[r, S_WORD] = offset // 8
+        # little endian: the int32 at byte 4 of a word is its high half
+        spec[r, S_SHIFT] = -1 if container_bits(name) == 64 else 32 * ((offset % 8) // 4)
+        if SPECS[name][0] == WRAP:
+            spec[r, S_WRAP] = WRAP_INT32
+        elif name == "isr_count":
+            spec[r, S_WRAP] = WRAP_COUNTER
+        lim = SPECS[name][1]
+        if isinstance(lim, tuple):
+            spec[r, S_CLAMP] = 1
+            spec[r, S_LO], spec[r, S_HI] = lim
+    return spec
+
+
+_SPEC = _layout()
+_BINS = tuple(1 + container_bits(name) for name in REG_NAMES)
+_PARAM_CLAMPS = tuple((r, n) for r, n in enumerate(REG_NAMES) if isinstance(SPECS[n][1], str))
+
+
 def new_collector(fw):
     """A reset collector for the firmware records ``fw`` (``rdc.sim.timeline.Firmware``).
 
@@ -138,35 +165,24 @@ def new_collector(fw):
     fw : Firmware
         The firmware records.
     """
+    spec = _SPEC.copy()
+    for r, name in _PARAM_CLAMPS:
+        spec[r, S_CLAMP] = 1
+        spec[r, S_LO], spec[r, S_HI] = clamp_limits(name, fw.params)
     n = len(REG_NAMES)
-    spec = np.zeros((n, 6), np.int64)
     acc = np.zeros((n, 8), np.int64)
-    for r, name in enumerate(REG_NAMES):
-        size = STATE_DTYPE.fields[name][0].itemsize
-        offset = STATE_DTYPE.fields[name][1]
-        spec[r, S_WORD] = offset // 8
-        spec[r, S_HALF] = -1 if size == 8 else (offset % 8) // 4
-        kind = SPECS[name][0]
-        if kind == WRAP:
-            spec[r, S_WRAP] = WRAP_INT32
-        elif name == "isr_count":
-            spec[r, S_WRAP] = WRAP_COUNTER
-        lim = clamp_limits(name, fw.params)
-        if lim is not None:
-            spec[r, S_CLAMP] = 1
-            spec[r, S_LO], spec[r, S_HI] = lim
-        v = int(fw.state[name])
-        acc[r, A_MIN] = np.iinfo(np.int64).max
-        acc[r, A_MAX] = np.iinfo(np.int64).min
-        acc[r, A_PREV] = v
-    n_words = fw.state_words.shape[0]
-    buf = np.zeros((n_words, BLOCK), np.int64)
+    acc[:, A_MIN] = np.iinfo(np.int64).max
+    acc[:, A_MAX] = np.iinfo(np.int64).min
+    w = fw.state_words[spec[:, S_WORD]]
+    sh = spec[:, S_SHIFT]
+    acc[:, A_PREV] = np.where(sh < 0, w, (w << (32 - np.maximum(sh, 0))) >> 32)
     return Collector(
         spec,
         acc,
         np.zeros((n, HIST_BINS), np.int64),
-        buf,
+        np.zeros((fw.state_words.shape[0], BLOCK), np.int64),
         np.zeros(2, np.int64),
+        np.zeros(BLOCK, np.int32),
         np.zeros(BLOCK, np.int64),
     )
 
@@ -200,130 +216,271 @@ def abs_bit_length(x):
     return _abs_bit_length(np.int64(x))
 
 
+# A block whose bit lengths span more bins than this is counted one value at a time; a
+# narrower one by thresholds (one vectorised pass over the block per bin boundary).
+MAX_PASSES = 12
+
+
 @njit(cache=True, inline="always")
-def _reduce(r, vals, m, k_first, spec, acc, h):
-    """Add the ``m`` values ``vals`` of register ``r`` (from ISR ``k_first``)."""
-    lo = spec[r, S_LO]
-    hi = spec[r, S_HI]
-    mn = acc[r, A_MIN]
-    mx = acc[r, A_MAX]
-    bmn = vals[0]
-    bmx = vals[0]
-    sat = 0
-    for i in range(m):  # vectorizable: extremes and clamp count
+def _extract32(row, shift, m, vals):
+    """The ``m`` values of an int32 register from its words ``row`` (``shift``: 0 for
+    the low half, 32 for the high) into ``vals`` (int32).
+
+    Scaling and overflow: its own 32 bits, exact (``(w << 32) >> 32`` or ``w >> 32``,
+    then int32).  A loop of its own, which vectorises (with the scan it does not).
+    """
+    if shift == 0:
+        for i in range(m):
+            vals[i] = np.int32((row[i] << 32) >> 32)
+    else:
+        for i in range(m):
+            vals[i] = np.int32(row[i] >> 32)
+
+
+@njit(cache=True, inline="always")
+def _scan32(vals, m, lo, hi):
+    """The extremes of the ``m`` values ``vals`` of an int32 register: ``(min, max,
+    min |v|, max |v|, clamp count)``; ``lo``/``hi``: its clamp (0 if none).
+
+    Scaling and overflow: the register's own LSB in int32 lanes (8 an AVX2 vector: the
+    loop vectorises; int32 counts, no ``|`` of booleans, which would not); every clamp of
+    an int32 register is an int32.  ``|INT32_MIN|`` wraps to ``INT32_MIN``: the caller
+    sees it as the minimum.
+    """
+    lo = np.int32(lo)
+    hi = np.int32(hi)
+    bmn = np.int32(I32_MAX)
+    bmx = np.int32(I32_MIN)
+    amn = np.int32(I32_MAX)
+    amx = np.int32(0)
+    sat = np.int32(0)
+    for i in range(m):
         v = vals[i]
         bmn = min(bmn, v)
         bmx = max(bmx, v)
-        sat += (v == lo) | (v == hi)
+        a = np.int32(abs(v))
+        amn = min(amn, a)
+        amx = max(amx, a)
+        sat = np.int32(sat + np.int32(v == lo) + np.int32(v == hi))
+    return np.int64(bmn), np.int64(bmx), np.int64(amn), np.int64(amx), np.int64(sat)
+
+
+@njit(cache=True, inline="always")
+def _scan64(row, m, mags, lo, hi):
+    """:func:`_scan32` for an int64 register; its magnitudes into ``mags``.
+
+    Scaling and overflow: exact in int64; ``|INT64_MIN|`` wraps to ``INT64_MIN`` (seen as
+    the minimum by the caller).
+    """
+    bmn = np.iinfo(np.int64).max
+    bmx = np.iinfo(np.int64).min
+    amn = np.iinfo(np.int64).max
+    amx = np.int64(0)
+    sat = 0
+    for i in range(m):
+        v = row[i]
+        bmn = min(bmn, v)
+        bmx = max(bmx, v)
+        s = v >> 63
+        a = (v ^ s) - s
+        mags[i] = a
+        amn = min(amn, a)
+        amx = max(amx, a)
+        sat += (v == lo) + (v == hi)
+    return bmn, bmx, amn, amx, sat
+
+
+@njit(cache=True, inline="always")
+def _below32(row, m, b):
+    """The count of the ``m`` int32 values ``row`` of magnitude below ``2^b`` (``b <=
+    30``).
+
+    Scaling and overflow: int32 magnitude, threshold and count (``m`` <= BLOCK), so the
+    loop runs in int32 lanes; no ``INT32_MIN`` here (the caller counts a block holding it
+    value by value).
+    """
+    t = np.int32(np.int32(1) << b)
+    c = np.int32(0)
+    for i in range(m):
+        c = np.int32(c + (abs(row[i]) < t))
+    return np.int64(c)
+
+
+@njit(cache=True, inline="always")
+def _below64(mags, m, b):
+    """The count of the ``m`` int64 magnitudes ``mags`` below ``2^b`` (``b <= 62``).
+
+    Scaling and overflow: int64 threshold and count; exact.
+    """
+    t = np.int64(1) << b
+    c = 0
+    for i in range(m):
+        c += mags[i] < t
+    return c
+
+
+@njit(cache=True, inline="always")
+def _histogram(row, mags, m, lo, hi, width, h):
+    """Add the bit lengths of the ``m`` values ``row`` (of a ``width``-bit container;
+    ``mags``: their magnitudes for int64) to ``h``; every one lies in the bins ``lo ..
+    hi``.
+
+    One bin: ``h[lo] += m``.  A few: ``C(b)``, the count of ``|v| < 2^b`` (bit length
+    <= b), is one branch-free pass that vectorises, and ``h[b] += C(b) - C(b - 1)`` for
+    ``b = lo .. hi`` (``C(lo - 1) = 0``, ``C(hi) = m``).  Many: one value at a time
+    (``ctlz``).
+
+    Scaling and overflow: thresholds ``2^b`` for ``b < hi``; the caller takes the
+    value-at-a-time path when ``hi`` is the container's width (the magnitude of its most
+    negative value, no threshold above it), so they fit; counts <= ``m``.
+    """
+    if lo == hi:
+        h[lo] += m
+    elif hi - lo <= MAX_PASSES:
+        below = 0
+        for b in range(lo, hi):
+            if width == 32:
+                c = _below32(row, m, b)
+            else:
+                c = _below64(mags, m, b)
+            h[b] += c - below
+            below = c
+        h[hi] += m - below
+    else:
+        for i in range(m):
+            h[_abs_bit_length(np.int64(row[i]))] += 1
+
+
+@njit(cache=True, inline="always")
+def _reduce(r, row, mags, m, k_first, spec, acc, h, scan, width):
+    """Add the ``m`` values ``row`` of register ``r`` (from ISR ``k_first``; ``scan``:
+    their extremes, ``_scan32``/``_scan64``) to its running ranges; ``width``: the
+    container's [bit].
+
+    Scaling and overflow: values in the register's LSB, widened to int64 for the
+    extremes and the steps between ISRs (an int32 step cannot overflow int64); counts <=
+    ``m``.
+    """
+    bmn, bmx, amn, amx, sat = scan
     if spec[r, S_CLAMP] != 0:
         acc[r, A_SAT] += sat
-    if bmn < mn:
+    if bmn < acc[r, A_MIN]:
         for i in range(m):
-            if vals[i] == bmn:
+            if row[i] == bmn:
                 acc[r, A_MIN] = bmn
                 acc[r, A_MIN_ISR] = k_first + i
                 break
-    if bmx > mx:
+    if bmx > acc[r, A_MAX]:
         for i in range(m):
-            if vals[i] == bmx:
+            if row[i] == bmx:
                 acc[r, A_MAX] = bmx
                 acc[r, A_MAX_ISR] = k_first + i
                 break
-    if bmn == bmx:
-        h[_abs_bit_length(bmn)] += m  # a constant block: one bin
+    if bmn == -(np.int64(1) << (width - 1)):  # |v| = 2^(width-1) wrapped: no threshold
+        lo, hi = 0, width
     else:
-        # runs of one bin counted in a register (h[b] += 1 an ISR chains through memory)
-        b0 = _abs_bit_length(vals[0])
-        run = 0
-        for i in range(m):
-            b = _abs_bit_length(vals[i])
-            if b == b0:
-                run += 1
-            else:
-                h[b0] += run
-                b0 = b
-                run = 1
-        h[b0] += run
+        lo = _abs_bit_length(amn)
+        hi = _abs_bit_length(amx)
+    _histogram(row, mags, m, lo, hi, width, h)
     wm = spec[r, S_WRAP]
     prev = acc[r, A_PREV]
     if wm == WRAP_INT32:
         wraps = 0
         for i in range(m):
-            d = vals[i] - prev
+            v = np.int64(row[i])
+            d = v - prev
             wraps += (d > I32_MAX) | (d < I32_MIN)
-            prev = vals[i]
+            prev = v
         acc[r, A_WRAPS] += wraps
     elif wm == WRAP_COUNTER:
         wraps = 0
         for i in range(m):
-            wraps += vals[i] < prev
-            prev = vals[i]
+            v = np.int64(row[i])
+            wraps += v < prev
+            prev = v
         acc[r, A_WRAPS] += wraps
-    acc[r, A_PREV] = vals[m - 1]
+    acc[r, A_PREV] = row[m - 1]
     acc[r, A_N] += m
 
 
 @njit(cache=True)
-def flush(col):
-    """Reduce the buffered ISRs into the running ranges; empties the buffer.
-
-    Parameters
-    ----------
-    col : Collector
-        The range collector.
-    """
-    m = col.fill[0]
-    if m == 0:
-        return
-    k_first = col.fill[1]
-    spec = col.spec
-    acc = col.acc
-    hist = col.hist
-    buf = col.buf
-    vals = col.vals
-    for r in range(spec.shape[0]):
-        row = buf[spec[r, S_WORD]]
-        half = spec[r, S_HALF]
-        if half < 0:
-            for i in range(m):
-                vals[i] = row[i]
-        elif half == 0:
-            for i in range(m):
-                vals[i] = (row[i] << 32) >> 32
-        else:
-            for i in range(m):
-                vals[i] = row[i] >> 32
-        _reduce(r, vals, m, k_first, spec, acc, hist[r])
-    col.fill[0] = 0
-
-
-@njit(cache=True, inline="always")
-def collect(col, w64, k):
-    """Buffer the state words after ISR ``k`` (the caller flushes a full buffer).
+def flush(col, w64):
+    """Reduce the block's ISRs into the running ranges; empties the buffer.
 
     Parameters
     ----------
     col : Collector
         The range collector.
     w64 : ndarray of int64
-        The state words after the ISR.
+        The state words after the block's last ISR (not yet in the buffer).
+    """
+    m = col.fill[0]
+    if m == 0:
+        return
+    _copy(col, w64, m - 1)  # the state after the block's last ISR
+    k_first = col.fill[1]
+    spec = col.spec
+    acc = col.acc
+    hist = col.hist
+    mags = col.mags
+    vals = col.vals32
+    for r in range(spec.shape[0]):
+        lo = spec[r, S_LO]
+        hi = spec[r, S_HI]
+        row = col.buf[spec[r, S_WORD]]
+        shift = spec[r, S_SHIFT]
+        if shift < 0:
+            scan = _scan64(row, m, mags, lo, hi)
+            _reduce(r, row, mags, m, k_first, spec, acc, hist[r], scan, 64)
+        else:
+            _extract32(row, shift, m, vals)
+            scan = _scan32(vals, m, lo, hi)
+            _reduce(r, vals, mags, m, k_first, spec, acc, hist[r], scan, 32)
+    col.fill[0] = 0
+
+
+@njit(cache=True, inline="always")
+def _copy(col, w64, i):
+    """The state words ``w64`` into column ``i`` of the buffer."""
+    buf = col.buf
+    for j in range(w64.shape[0]):
+        buf[j, i] = w64[j]
+
+
+@njit(cache=True, inline="always")
+def collect(col, w64, k):
+    """Before ISR ``k``: buffer the registers of the state words ``w64`` after the
+    previous ISR of the block (none before its first); ``flush`` adds the state after its
+    last.
+
+    The words are copied one ISR late: right after the ISR, its int32 registers are
+    still in the store buffer as 4-byte stores, and an 8-byte load spanning two of them
+    cannot be forwarded (it waits for both to reach the cache); by the next ISR the plant
+    and the ADC have run and the stores are long written.
+
+    Parameters
+    ----------
+    col : Collector
+        The range collector.
+    w64 : ndarray of int64
+        The state words before ISR ``k``.
     k : int >= 0
         The ISR's index.
     """
     i = col.fill[0]
     if i == 0:
         col.fill[1] = k
-    buf = col.buf
-    for j in range(w64.shape[0]):
-        buf[j, i] = w64[j]
+    else:
+        _copy(col, w64, i - 1)
     col.fill[0] = i + 1
 
 
 @njit(cache=True, inline="always")
 def _run_isr_ranges(k, keep, row, t_rec, t_ev, fw, adc_s, adc_c, cfg, loop, scales, cmd, rc):
-    """``rdc.sim.timeline._run_isr`` then the collector (``rc``: ``(Recording, Collector)``)."""
-    _run_isr(k, keep, row, t_rec, t_ev, fw, adc_s, adc_c, cfg, loop, scales, cmd, rc[0])
+    """The collector, then ``rdc.sim.timeline._run_isr`` (``rc``: ``(Recording,
+    Collector)``)."""
     collect(rc[1], fw.state_words, k)
+    _run_isr(k, keep, row, t_rec, t_ev, fw, adc_s, adc_c, cfg, loop, scales, cmd, rc[0])
 
 
 # Compiled as closed_loop_kernel is (no reference counting: nothing here allocates).
@@ -382,7 +539,7 @@ def ranges_kernel(k0, n, noise, col, fw, plant, sched, cfg, loop, scales, motion
             (rec, col),
             _run_isr_ranges,
         )
-        flush(col)
+        flush(col, fw.state_words)
         b += m
 
 
@@ -397,18 +554,19 @@ def finish(col):
         The range collector (flushed here).
     """
     regs = {}
-    n = int(col.acc[0, A_N]) if len(REG_NAMES) else 0
+    acc = col.acc.tolist()  # plain ints, one conversion
+    hist = col.hist.tolist()
+    n = acc[0][A_N] if len(REG_NAMES) else 0
     for r, name in enumerate(REG_NAMES):
-        a = col.acc[r]
-        bins = 1 + container_bits(name)
+        a = acc[r]
         regs[name] = {
-            "min": int(a[A_MIN]) if n else None,
-            "max": int(a[A_MAX]) if n else None,
-            "min_isr": int(a[A_MIN_ISR]) if n else None,
-            "max_isr": int(a[A_MAX_ISR]) if n else None,
-            "saturations": int(a[A_SAT]),
-            "wraps": int(a[A_WRAPS]),
-            "hist": [int(c) for c in col.hist[r, :bins]],
+            "min": a[A_MIN] if n else None,
+            "max": a[A_MAX] if n else None,
+            "min_isr": a[A_MIN_ISR] if n else None,
+            "max_isr": a[A_MAX_ISR] if n else None,
+            "saturations": a[A_SAT],
+            "wraps": a[A_WRAPS],
+            "hist": hist[r][: _BINS[r]],
         }
     return {"isr_count": n, "registers": regs}
 
