@@ -21,23 +21,43 @@ Per register (``firmware_model.registers.STATE_FIELDS``, in that order):
 from collections import namedtuple
 
 import numpy as np
-from llvmlite import ir
-from numba import njit, types
-from numba.extending import intrinsic
+from numba import njit
 
 from firmware_model.registers import ACC_LIMIT, STATE_DTYPE, STATE_FIELDS, VEL_LIMIT
 from rdc.scenario import ScenarioError
+from rdc.sim.range_reduce import (
+    A_MAX,
+    A_MAX_ISR,
+    A_MIN,
+    A_MIN_ISR,
+    A_N,
+    A_PREV,
+    A_SAT,
+    A_WRAPS,
+    I32_MAX,
+    I32_MIN,
+    S_CLAMP,
+    S_HI,
+    S_LO,
+    S_SHIFT,
+    S_WORD,
+    S_WRAP,
+    WRAP_COUNTER,
+    WRAP_INT32,
+    _abs_bit_length,
+    _extract32,
+    _reduce,
+    _scan32,
+    _scan64,
+)
 from rdc.sim.timeline import _run_isr, event_loop
 
-I32_MIN, I32_MAX = -(2**31), 2**31 - 1
 I16_MIN, I16_MAX = -(2**15), 2**15 - 1
 
 # Register kinds: VALUE ranges are data dependent (a proposal applies); the others are set
 # by the algorithm (wrapping angles, counters and indices, fractions, flags).
 VALUE, WRAP, COUNTER, FRACTION, FLAGS = range(5)
 KIND_NAMES = ("value", "wrapping angle", "counter", "fraction", "flags")
-# Wrap detection modes.
-WRAP_NONE, WRAP_INT32, WRAP_COUNTER = range(3)
 
 # name -> (kind, clamp) where clamp is None (no clamp of its own), a (lo, hi) pair, or
 # "i_lim" / "i_int" (+-i_lim, +-i_lim << 16: from the parameters).
@@ -87,17 +107,17 @@ REG_NAMES = tuple(f[0] for f in STATE_FIELDS)
 assert set(SPECS) == set(REG_NAMES), "every state register needs a range spec"
 HIST_BINS = 65  # bit lengths 0..64 (int32 registers use 0..32)
 
-# Columns of ``Collector.spec`` (settings) and ``Collector.acc`` (running state).
-S_WORD, S_SHIFT, S_WRAP, S_CLAMP, S_LO, S_HI = range(6)
-A_MIN, A_MAX, A_MIN_ISR, A_MAX_ISR, A_SAT, A_WRAPS, A_PREV, A_N = range(8)
-# ``S_WORD``: the register's state word; ``S_SHIFT``: -1 for an int64 register (the whole
-# word), else the int32's shift in it (0: the low half, 32: the high).
-# ``Collector.fill``: [ISRs of the block so far, ISR index of its first].  ``buf`` (n_words,
-# BLOCK): the state words of up to BLOCK ISRs, one column an ISR (the ISR only copies its
-# ~30 words); ``flush`` then reduces each register's row in tight loops that vectorise
-# (an int32 register in int32 lanes, 8 an AVX2 vector): a per-ISR pass over the registers
-# with their branches cost ~1 us an ISR.  ``vals32``, ``mags``: int32 and int64 scratch.
+# ``Collector.spec`` and ``Collector.acc``: the columns ``S_*`` and ``A_*`` of
+# ``rdc.sim.range_reduce``.  ``S_WORD``: the register's state word; ``S_SHIFT``: -1 for
+# an int64 register (the whole word), else the int32's shift in it (0: the low half, 32:
+# the high).
+# ``Collector.fill``: [ISRs of the block so far, ISR index of its first].  ``buf``
+# (N_WORDS * BLOCK): the state words of up to BLOCK ISRs, word j of ISR i at ``j * BLOCK +
+# i`` (the ISR only copies its 28 words); ``flush`` then reduces each register's row in
+# tight loops that vectorise (``rdc.sim.range_reduce``): a per-ISR pass over the
+# registers with their branches cost ~1 us an ISR.  ``vals32``, ``mags``: int32 and int64 scratch.
 BLOCK = 128
+N_WORDS = STATE_DTYPE.itemsize // 8
 Collector = namedtuple("Collector", "spec acc hist buf fill vals32 mags")
 
 
@@ -180,28 +200,11 @@ def new_collector(fw):
         spec,
         acc,
         np.zeros((n, HIST_BINS), np.int64),
-        np.zeros((fw.state_words.shape[0], BLOCK), np.int64),
+        np.zeros(N_WORDS * BLOCK, np.int64),
         np.zeros(2, np.int64),
         np.zeros(BLOCK, np.int32),
         np.zeros(BLOCK, np.int64),
     )
-
-
-@intrinsic
-def _abs_bit_length(typingctx, x):
-    """Bit length of ``|x|`` for an int64 (``|INT64_MIN|`` = 2^63: 64), one ``ctlz``."""
-    if x != types.int64:
-        return None
-
-    def codegen(context, builder, signature, args):
-        i64 = ir.IntType(64)
-        v = args[0]
-        neg = builder.icmp_signed("<", v, ir.Constant(i64, 0))
-        a = builder.select(neg, builder.sub(ir.Constant(i64, 0), v), v)
-        lz = builder.ctlz(a, ir.Constant(ir.IntType(1), 0))
-        return builder.sub(ir.Constant(i64, 64), lz)
-
-    return types.int64(types.int64), codegen
 
 
 @njit(cache=True)
@@ -214,193 +217,6 @@ def abs_bit_length(x):
         The value.
     """
     return _abs_bit_length(np.int64(x))
-
-
-# A block whose bit lengths span more bins than this is counted one value at a time; a
-# narrower one by thresholds (one vectorised pass over the block per bin boundary).
-MAX_PASSES = 12
-
-
-@njit(cache=True, inline="always")
-def _extract32(row, shift, m, vals):
-    """The ``m`` values of an int32 register from its words ``row`` (``shift``: 0 for
-    the low half, 32 for the high) into ``vals`` (int32).
-
-    Scaling and overflow: its own 32 bits, exact (``(w << 32) >> 32`` or ``w >> 32``,
-    then int32).  A loop of its own, which vectorises (with the scan it does not).
-    """
-    if shift == 0:
-        for i in range(m):
-            vals[i] = np.int32((row[i] << 32) >> 32)
-    else:
-        for i in range(m):
-            vals[i] = np.int32(row[i] >> 32)
-
-
-@njit(cache=True, inline="always")
-def _scan32(vals, m, lo, hi):
-    """The extremes of the ``m`` values ``vals`` of an int32 register: ``(min, max,
-    min |v|, max |v|, clamp count)``; ``lo``/``hi``: its clamp (0 if none).
-
-    Scaling and overflow: the register's own LSB in int32 lanes (8 an AVX2 vector: the
-    loop vectorises; int32 counts, no ``|`` of booleans, which would not); every clamp of
-    an int32 register is an int32.  ``|INT32_MIN|`` wraps to ``INT32_MIN``: the caller
-    sees it as the minimum.
-    """
-    lo = np.int32(lo)
-    hi = np.int32(hi)
-    bmn = np.int32(I32_MAX)
-    bmx = np.int32(I32_MIN)
-    amn = np.int32(I32_MAX)
-    amx = np.int32(0)
-    sat = np.int32(0)
-    for i in range(m):
-        v = vals[i]
-        bmn = min(bmn, v)
-        bmx = max(bmx, v)
-        a = np.int32(abs(v))
-        amn = min(amn, a)
-        amx = max(amx, a)
-        sat = np.int32(sat + np.int32(v == lo) + np.int32(v == hi))
-    return np.int64(bmn), np.int64(bmx), np.int64(amn), np.int64(amx), np.int64(sat)
-
-
-@njit(cache=True, inline="always")
-def _scan64(row, m, mags, lo, hi):
-    """:func:`_scan32` for an int64 register; its magnitudes into ``mags``.
-
-    Scaling and overflow: exact in int64; ``|INT64_MIN|`` wraps to ``INT64_MIN`` (seen as
-    the minimum by the caller).
-    """
-    bmn = np.iinfo(np.int64).max
-    bmx = np.iinfo(np.int64).min
-    amn = np.iinfo(np.int64).max
-    amx = np.int64(0)
-    sat = 0
-    for i in range(m):
-        v = row[i]
-        bmn = min(bmn, v)
-        bmx = max(bmx, v)
-        s = v >> 63
-        a = (v ^ s) - s
-        mags[i] = a
-        amn = min(amn, a)
-        amx = max(amx, a)
-        sat += (v == lo) + (v == hi)
-    return bmn, bmx, amn, amx, sat
-
-
-@njit(cache=True, inline="always")
-def _below32(row, m, b):
-    """The count of the ``m`` int32 values ``row`` of magnitude below ``2^b`` (``b <=
-    30``).
-
-    Scaling and overflow: int32 magnitude, threshold and count (``m`` <= BLOCK), so the
-    loop runs in int32 lanes; no ``INT32_MIN`` here (the caller counts a block holding it
-    value by value).
-    """
-    t = np.int32(np.int32(1) << b)
-    c = np.int32(0)
-    for i in range(m):
-        c = np.int32(c + (abs(row[i]) < t))
-    return np.int64(c)
-
-
-@njit(cache=True, inline="always")
-def _below64(mags, m, b):
-    """The count of the ``m`` int64 magnitudes ``mags`` below ``2^b`` (``b <= 62``).
-
-    Scaling and overflow: int64 threshold and count; exact.
-    """
-    t = np.int64(1) << b
-    c = 0
-    for i in range(m):
-        c += mags[i] < t
-    return c
-
-
-@njit(cache=True, inline="always")
-def _histogram(row, mags, m, lo, hi, width, h):
-    """Add the bit lengths of the ``m`` values ``row`` (of a ``width``-bit container;
-    ``mags``: their magnitudes for int64) to ``h``; every one lies in the bins ``lo ..
-    hi``.
-
-    One bin: ``h[lo] += m``.  A few: ``C(b)``, the count of ``|v| < 2^b`` (bit length
-    <= b), is one branch-free pass that vectorises, and ``h[b] += C(b) - C(b - 1)`` for
-    ``b = lo .. hi`` (``C(lo - 1) = 0``, ``C(hi) = m``).  Many: one value at a time
-    (``ctlz``).
-
-    Scaling and overflow: thresholds ``2^b`` for ``b < hi``; the caller takes the
-    value-at-a-time path when ``hi`` is the container's width (the magnitude of its most
-    negative value, no threshold above it), so they fit; counts <= ``m``.
-    """
-    if lo == hi:
-        h[lo] += m
-    elif hi - lo <= MAX_PASSES:
-        below = 0
-        for b in range(lo, hi):
-            if width == 32:
-                c = _below32(row, m, b)
-            else:
-                c = _below64(mags, m, b)
-            h[b] += c - below
-            below = c
-        h[hi] += m - below
-    else:
-        for i in range(m):
-            h[_abs_bit_length(np.int64(row[i]))] += 1
-
-
-@njit(cache=True, inline="always")
-def _reduce(r, row, mags, m, k_first, spec, acc, h, scan, width):
-    """Add the ``m`` values ``row`` of register ``r`` (from ISR ``k_first``; ``scan``:
-    their extremes, ``_scan32``/``_scan64``) to its running ranges; ``width``: the
-    container's [bit].
-
-    Scaling and overflow: values in the register's LSB, widened to int64 for the
-    extremes and the steps between ISRs (an int32 step cannot overflow int64); counts <=
-    ``m``.
-    """
-    bmn, bmx, amn, amx, sat = scan
-    if spec[r, S_CLAMP] != 0:
-        acc[r, A_SAT] += sat
-    if bmn < acc[r, A_MIN]:
-        for i in range(m):
-            if row[i] == bmn:
-                acc[r, A_MIN] = bmn
-                acc[r, A_MIN_ISR] = k_first + i
-                break
-    if bmx > acc[r, A_MAX]:
-        for i in range(m):
-            if row[i] == bmx:
-                acc[r, A_MAX] = bmx
-                acc[r, A_MAX_ISR] = k_first + i
-                break
-    if bmn == -(np.int64(1) << (width - 1)):  # |v| = 2^(width-1) wrapped: no threshold
-        lo, hi = 0, width
-    else:
-        lo = _abs_bit_length(amn)
-        hi = _abs_bit_length(amx)
-    _histogram(row, mags, m, lo, hi, width, h)
-    wm = spec[r, S_WRAP]
-    prev = acc[r, A_PREV]
-    if wm == WRAP_INT32:
-        wraps = 0
-        for i in range(m):
-            v = np.int64(row[i])
-            d = v - prev
-            wraps += (d > I32_MAX) | (d < I32_MIN)
-            prev = v
-        acc[r, A_WRAPS] += wraps
-    elif wm == WRAP_COUNTER:
-        wraps = 0
-        for i in range(m):
-            v = np.int64(row[i])
-            wraps += v < prev
-            prev = v
-        acc[r, A_WRAPS] += wraps
-    acc[r, A_PREV] = row[m - 1]
-    acc[r, A_N] += m
 
 
 @njit(cache=True)
@@ -427,14 +243,15 @@ def flush(col, w64):
     for r in range(spec.shape[0]):
         lo = spec[r, S_LO]
         hi = spec[r, S_HI]
-        row = col.buf[spec[r, S_WORD]]
+        w = spec[r, S_WORD] * BLOCK
+        row = col.buf[w : w + BLOCK]
         shift = spec[r, S_SHIFT]
         if shift < 0:
-            scan = _scan64(row, m, mags, lo, hi)
+            scan = _scan64(row, m, mags, lo, hi, spec[r, S_CLAMP] != 0)
             _reduce(r, row, mags, m, k_first, spec, acc, hist[r], scan, 64)
         else:
             _extract32(row, shift, m, vals)
-            scan = _scan32(vals, m, lo, hi)
+            scan = _scan32(vals, m, lo, hi, spec[r, S_CLAMP] != 0)
             _reduce(r, vals, mags, m, k_first, spec, acc, hist[r], scan, 32)
     col.fill[0] = 0
 
@@ -443,8 +260,11 @@ def flush(col, w64):
 def _copy(col, w64, i):
     """The state words ``w64`` into column ``i`` of the buffer."""
     buf = col.buf
-    for j in range(w64.shape[0]):
-        buf[j, i] = w64[j]
+    # Constant count and stride: unrolled, a load and a store a word (an unsigned index:
+    # no test for a negative one, which costs numba's wraparound 5 instructions a word).
+    base = np.uint64(i)
+    for j in range(N_WORDS):
+        buf[base + np.uint64(j * BLOCK)] = w64[j]
 
 
 @njit(cache=True, inline="always")
