@@ -21,23 +21,43 @@ Per register (``firmware_model.registers.STATE_FIELDS``, in that order):
 from collections import namedtuple
 
 import numpy as np
-from llvmlite import ir
-from numba import njit, types
-from numba.extending import intrinsic
+from numba import njit
 
 from firmware_model.registers import ACC_LIMIT, STATE_DTYPE, STATE_FIELDS, VEL_LIMIT
 from rdc.scenario import ScenarioError
+from rdc.sim.range_reduce import (
+    A_MAX,
+    A_MAX_ISR,
+    A_MIN,
+    A_MIN_ISR,
+    A_N,
+    A_PREV,
+    A_SAT,
+    A_WRAPS,
+    I32_MAX,
+    I32_MIN,
+    S_CLAMP,
+    S_HI,
+    S_LO,
+    S_SHIFT,
+    S_WORD,
+    S_WRAP,
+    WRAP_COUNTER,
+    WRAP_INT32,
+    _abs_bit_length,
+    _extract32,
+    _reduce,
+    _scan32,
+    _scan64,
+)
 from rdc.sim.timeline import _run_isr, event_loop
 
-I32_MIN, I32_MAX = -(2**31), 2**31 - 1
 I16_MIN, I16_MAX = -(2**15), 2**15 - 1
 
 # Register kinds: VALUE ranges are data dependent (a proposal applies); the others are set
 # by the algorithm (wrapping angles, counters and indices, fractions, flags).
 VALUE, WRAP, COUNTER, FRACTION, FLAGS = range(5)
 KIND_NAMES = ("value", "wrapping angle", "counter", "fraction", "flags")
-# Wrap detection modes.
-WRAP_NONE, WRAP_INT32, WRAP_COUNTER = range(3)
 
 # name -> (kind, clamp) where clamp is None (no clamp of its own), a (lo, hi) pair, or
 # "i_lim" / "i_int" (+-i_lim, +-i_lim << 16: from the parameters).
@@ -87,16 +107,18 @@ REG_NAMES = tuple(f[0] for f in STATE_FIELDS)
 assert set(SPECS) == set(REG_NAMES), "every state register needs a range spec"
 HIST_BINS = 65  # bit lengths 0..64 (int32 registers use 0..32)
 
-# Columns of ``Collector.spec`` (settings) and ``Collector.acc`` (running state).
-S_WORD, S_HALF, S_WRAP, S_CLAMP, S_LO, S_HI = range(6)
-A_MIN, A_MAX, A_MIN_ISR, A_MAX_ISR, A_SAT, A_WRAPS, A_PREV, A_N = range(8)
-# ``S_HALF``: the register is the whole int64 word (-1), its low (0) or high (1) int32.
-# ``Collector.fill``: [rows in ``buf``, ISR index of its first row].
-# ``buf`` (n_words, BLOCK): the state words of up to BLOCK ISRs, one column an ISR (the
-# ISR only copies its words, ~30 stores; ``flush`` then reduces each register's row in
-# tight loops: a per-ISR pass over 41 registers with their branches cost ~1 us an ISR).
+# ``Collector.spec`` and ``Collector.acc``: the columns ``S_*`` and ``A_*`` of
+# ``rdc.sim.range_reduce``.  ``S_WORD``: the register's state word; ``S_SHIFT``: -1 for
+# an int64 register (the whole word), else the int32's shift in it (0: the low half, 32:
+# the high).
+# ``Collector.fill``: [ISRs of the block so far, ISR index of its first].  ``buf``
+# (N_WORDS * BLOCK): the state words of up to BLOCK ISRs, word j of ISR i at ``j * BLOCK +
+# i`` (the ISR only copies its 28 words); ``flush`` then reduces each register's row in
+# tight loops that vectorise (``rdc.sim.range_reduce``): a per-ISR pass over the
+# registers with their branches cost ~1 us an ISR.  ``vals32``, ``mags``: int32 and int64 scratch.
 BLOCK = 128
-Collector = namedtuple("Collector", "spec acc hist buf fill vals")
+N_WORDS = STATE_DTYPE.itemsize // 8
+Collector = namedtuple("Collector", "spec acc hist buf fill vals32 mags")
 
 
 def container_bits(name):
@@ -130,6 +152,31 @@ def clamp_limits(name, params):
     return clamp
 
 
+def _layout():
+    """The parameter-free part of every collector's ``spec`` (the clamps that depend on
+    the parameters apart) and the histogram's bins of each register."""
+    spec = np.zeros((len(REG_NAMES), 6), np.int64)
+    for r, name in enumerate(REG_NAMES):
+        offset = STATE_DTYPE.fields[name][1]
+        spec[r, S_WORD] = offset // 8
+        # little endian: the int32 at byte 4 of a word is its high half
+        spec[r, S_SHIFT] = -1 if container_bits(name) == 64 else 32 * ((offset % 8) // 4)
+        if SPECS[name][0] == WRAP:
+            spec[r, S_WRAP] = WRAP_INT32
+        elif name == "isr_count":
+            spec[r, S_WRAP] = WRAP_COUNTER
+        lim = SPECS[name][1]
+        if isinstance(lim, tuple):
+            spec[r, S_CLAMP] = 1
+            spec[r, S_LO], spec[r, S_HI] = lim
+    return spec
+
+
+_SPEC = _layout()
+_BINS = tuple(1 + container_bits(name) for name in REG_NAMES)
+_PARAM_CLAMPS = tuple((r, n) for r, n in enumerate(REG_NAMES) if isinstance(SPECS[n][1], str))
+
+
 def new_collector(fw):
     """A reset collector for the firmware records ``fw`` (``rdc.sim.timeline.Firmware``).
 
@@ -138,54 +185,26 @@ def new_collector(fw):
     fw : Firmware
         The firmware records.
     """
+    spec = _SPEC.copy()
+    for r, name in _PARAM_CLAMPS:
+        spec[r, S_CLAMP] = 1
+        spec[r, S_LO], spec[r, S_HI] = clamp_limits(name, fw.params)
     n = len(REG_NAMES)
-    spec = np.zeros((n, 6), np.int64)
     acc = np.zeros((n, 8), np.int64)
-    for r, name in enumerate(REG_NAMES):
-        size = STATE_DTYPE.fields[name][0].itemsize
-        offset = STATE_DTYPE.fields[name][1]
-        spec[r, S_WORD] = offset // 8
-        spec[r, S_HALF] = -1 if size == 8 else (offset % 8) // 4
-        kind = SPECS[name][0]
-        if kind == WRAP:
-            spec[r, S_WRAP] = WRAP_INT32
-        elif name == "isr_count":
-            spec[r, S_WRAP] = WRAP_COUNTER
-        lim = clamp_limits(name, fw.params)
-        if lim is not None:
-            spec[r, S_CLAMP] = 1
-            spec[r, S_LO], spec[r, S_HI] = lim
-        v = int(fw.state[name])
-        acc[r, A_MIN] = np.iinfo(np.int64).max
-        acc[r, A_MAX] = np.iinfo(np.int64).min
-        acc[r, A_PREV] = v
-    n_words = fw.state_words.shape[0]
-    buf = np.zeros((n_words, BLOCK), np.int64)
+    acc[:, A_MIN] = np.iinfo(np.int64).max
+    acc[:, A_MAX] = np.iinfo(np.int64).min
+    w = fw.state_words[spec[:, S_WORD]]
+    sh = spec[:, S_SHIFT]
+    acc[:, A_PREV] = np.where(sh < 0, w, (w << (32 - np.maximum(sh, 0))) >> 32)
     return Collector(
         spec,
         acc,
         np.zeros((n, HIST_BINS), np.int64),
-        buf,
+        np.zeros(N_WORDS * BLOCK, np.int64),
         np.zeros(2, np.int64),
+        np.zeros(BLOCK, np.int32),
         np.zeros(BLOCK, np.int64),
     )
-
-
-@intrinsic
-def _abs_bit_length(typingctx, x):
-    """Bit length of ``|x|`` for an int64 (``|INT64_MIN|`` = 2^63: 64), one ``ctlz``."""
-    if x != types.int64:
-        return None
-
-    def codegen(context, builder, signature, args):
-        i64 = ir.IntType(64)
-        v = args[0]
-        neg = builder.icmp_signed("<", v, ir.Constant(i64, 0))
-        a = builder.select(neg, builder.sub(ir.Constant(i64, 0), v), v)
-        lz = builder.ctlz(a, ir.Constant(ir.IntType(1), 0))
-        return builder.sub(ir.Constant(i64, 64), lz)
-
-    return types.int64(types.int64), codegen
 
 
 @njit(cache=True)
@@ -200,130 +219,88 @@ def abs_bit_length(x):
     return _abs_bit_length(np.int64(x))
 
 
-@njit(cache=True, inline="always")
-def _reduce(r, vals, m, k_first, spec, acc, h):
-    """Add the ``m`` values ``vals`` of register ``r`` (from ISR ``k_first``)."""
-    lo = spec[r, S_LO]
-    hi = spec[r, S_HI]
-    mn = acc[r, A_MIN]
-    mx = acc[r, A_MAX]
-    bmn = vals[0]
-    bmx = vals[0]
-    sat = 0
-    for i in range(m):  # vectorizable: extremes and clamp count
-        v = vals[i]
-        bmn = min(bmn, v)
-        bmx = max(bmx, v)
-        sat += (v == lo) | (v == hi)
-    if spec[r, S_CLAMP] != 0:
-        acc[r, A_SAT] += sat
-    if bmn < mn:
-        for i in range(m):
-            if vals[i] == bmn:
-                acc[r, A_MIN] = bmn
-                acc[r, A_MIN_ISR] = k_first + i
-                break
-    if bmx > mx:
-        for i in range(m):
-            if vals[i] == bmx:
-                acc[r, A_MAX] = bmx
-                acc[r, A_MAX_ISR] = k_first + i
-                break
-    if bmn == bmx:
-        h[_abs_bit_length(bmn)] += m  # a constant block: one bin
-    else:
-        # runs of one bin counted in a register (h[b] += 1 an ISR chains through memory)
-        b0 = _abs_bit_length(vals[0])
-        run = 0
-        for i in range(m):
-            b = _abs_bit_length(vals[i])
-            if b == b0:
-                run += 1
-            else:
-                h[b0] += run
-                b0 = b
-                run = 1
-        h[b0] += run
-    wm = spec[r, S_WRAP]
-    prev = acc[r, A_PREV]
-    if wm == WRAP_INT32:
-        wraps = 0
-        for i in range(m):
-            d = vals[i] - prev
-            wraps += (d > I32_MAX) | (d < I32_MIN)
-            prev = vals[i]
-        acc[r, A_WRAPS] += wraps
-    elif wm == WRAP_COUNTER:
-        wraps = 0
-        for i in range(m):
-            wraps += vals[i] < prev
-            prev = vals[i]
-        acc[r, A_WRAPS] += wraps
-    acc[r, A_PREV] = vals[m - 1]
-    acc[r, A_N] += m
-
-
 @njit(cache=True)
-def flush(col):
-    """Reduce the buffered ISRs into the running ranges; empties the buffer.
-
-    Parameters
-    ----------
-    col : Collector
-        The range collector.
-    """
-    m = col.fill[0]
-    if m == 0:
-        return
-    k_first = col.fill[1]
-    spec = col.spec
-    acc = col.acc
-    hist = col.hist
-    buf = col.buf
-    vals = col.vals
-    for r in range(spec.shape[0]):
-        row = buf[spec[r, S_WORD]]
-        half = spec[r, S_HALF]
-        if half < 0:
-            for i in range(m):
-                vals[i] = row[i]
-        elif half == 0:
-            for i in range(m):
-                vals[i] = (row[i] << 32) >> 32
-        else:
-            for i in range(m):
-                vals[i] = row[i] >> 32
-        _reduce(r, vals, m, k_first, spec, acc, hist[r])
-    col.fill[0] = 0
-
-
-@njit(cache=True, inline="always")
-def collect(col, w64, k):
-    """Buffer the state words after ISR ``k`` (the caller flushes a full buffer).
+def flush(col, w64):
+    """Reduce the block's ISRs into the running ranges; empties the buffer.
 
     Parameters
     ----------
     col : Collector
         The range collector.
     w64 : ndarray of int64
-        The state words after the ISR.
+        The state words after the block's last ISR (not yet in the buffer).
+    """
+    m = col.fill[0]
+    if m == 0:
+        return
+    _copy(col, w64, m - 1)  # the state after the block's last ISR
+    k_first = col.fill[1]
+    spec = col.spec
+    acc = col.acc
+    hist = col.hist
+    mags = col.mags
+    vals = col.vals32
+    for r in range(spec.shape[0]):
+        lo = spec[r, S_LO]
+        hi = spec[r, S_HI]
+        w = spec[r, S_WORD] * BLOCK
+        row = col.buf[w : w + BLOCK]
+        shift = spec[r, S_SHIFT]
+        if shift < 0:
+            scan = _scan64(row, m, mags, lo, hi, spec[r, S_CLAMP] != 0)
+            _reduce(r, row, mags, m, k_first, spec, acc, hist[r], scan, 64)
+        else:
+            _extract32(row, shift, m, vals)
+            scan = _scan32(vals, m, lo, hi, spec[r, S_CLAMP] != 0)
+            _reduce(r, vals, mags, m, k_first, spec, acc, hist[r], scan, 32)
+    col.fill[0] = 0
+
+
+@njit(cache=True, inline="always")
+def _copy(col, w64, i):
+    """The state words ``w64`` into column ``i`` of the buffer."""
+    buf = col.buf
+    # Constant count and stride: unrolled, a load and a store a word (an unsigned index:
+    # no test for a negative one, which costs numba's wraparound 5 instructions a word).
+    base = np.uint64(i)
+    for j in range(N_WORDS):
+        buf[base + np.uint64(j * BLOCK)] = w64[j]
+
+
+@njit(cache=True, inline="always")
+def collect(col, w64, k):
+    """Before ISR ``k``: buffer the registers of the state words ``w64`` after the
+    previous ISR of the block (none before its first); ``flush`` adds the state after its
+    last.
+
+    The words are copied one ISR late: right after the ISR, its int32 registers are
+    still in the store buffer as 4-byte stores, and an 8-byte load spanning two of them
+    cannot be forwarded (it waits for both to reach the cache); by the next ISR the plant
+    and the ADC have run and the stores are long written.
+
+    Parameters
+    ----------
+    col : Collector
+        The range collector.
+    w64 : ndarray of int64
+        The state words before ISR ``k``.
     k : int >= 0
         The ISR's index.
     """
     i = col.fill[0]
     if i == 0:
         col.fill[1] = k
-    buf = col.buf
-    for j in range(w64.shape[0]):
-        buf[j, i] = w64[j]
+    else:
+        _copy(col, w64, i - 1)
     col.fill[0] = i + 1
 
 
 @njit(cache=True, inline="always")
 def _run_isr_ranges(k, keep, row, t_rec, t_ev, fw, adc_s, adc_c, cfg, loop, scales, cmd, rc):
-    """``rdc.sim.timeline._run_isr`` then the collector (``rc``: ``(Recording, Collector)``)."""
-    _run_isr(k, keep, row, t_rec, t_ev, fw, adc_s, adc_c, cfg, loop, scales, cmd, rc[0])
+    """The collector, then ``rdc.sim.timeline._run_isr`` (``rc``: ``(Recording,
+    Collector)``)."""
     collect(rc[1], fw.state_words, k)
+    _run_isr(k, keep, row, t_rec, t_ev, fw, adc_s, adc_c, cfg, loop, scales, cmd, rc[0])
 
 
 # Compiled as closed_loop_kernel is (no reference counting: nothing here allocates).
@@ -382,7 +359,7 @@ def ranges_kernel(k0, n, noise, col, fw, plant, sched, cfg, loop, scales, motion
             (rec, col),
             _run_isr_ranges,
         )
-        flush(col)
+        flush(col, fw.state_words)
         b += m
 
 
@@ -397,18 +374,19 @@ def finish(col):
         The range collector (flushed here).
     """
     regs = {}
-    n = int(col.acc[0, A_N]) if len(REG_NAMES) else 0
+    acc = col.acc.tolist()  # plain ints, one conversion
+    hist = col.hist.tolist()
+    n = acc[0][A_N] if len(REG_NAMES) else 0
     for r, name in enumerate(REG_NAMES):
-        a = col.acc[r]
-        bins = 1 + container_bits(name)
+        a = acc[r]
         regs[name] = {
-            "min": int(a[A_MIN]) if n else None,
-            "max": int(a[A_MAX]) if n else None,
-            "min_isr": int(a[A_MIN_ISR]) if n else None,
-            "max_isr": int(a[A_MAX_ISR]) if n else None,
-            "saturations": int(a[A_SAT]),
-            "wraps": int(a[A_WRAPS]),
-            "hist": [int(c) for c in col.hist[r, :bins]],
+            "min": a[A_MIN] if n else None,
+            "max": a[A_MAX] if n else None,
+            "min_isr": a[A_MIN_ISR] if n else None,
+            "max_isr": a[A_MAX_ISR] if n else None,
+            "saturations": a[A_SAT],
+            "wraps": a[A_WRAPS],
+            "hist": hist[r][: _BINS[r]],
         }
     return {"isr_count": n, "registers": regs}
 
