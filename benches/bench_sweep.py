@@ -170,3 +170,34 @@ def test_batch_build_placement(benchmark):
         per_loop_us_one_at_a_time=one * 1e6,
         speedup=one / per,
     )
+
+
+def test_sweep_two_cores_against_one(benchmark, tmp_path):
+    """The 3,000-scenario Monte Carlo sweep in this process (no start-up) on one worker
+    process and on two: the speed-up of the second core (target >= 1.9x)."""
+    sweep = loads_sweep(MONTE_CARLO)
+    run_scenario(sweep.scenario(0))  # the jitted loop is loaded before the pools fork
+    run_sweep(loads_sweep(MONTE_CARLO.replace("samples = 3000", "samples = 64")),
+              tmp_path / "warm", processes=2)  # fmt: skip
+    walls = {}
+    n = [0]
+
+    def go(processes):
+        n[0] += 1
+        t0 = time.perf_counter()
+        run_sweep(sweep, tmp_path / f"p{n[0]}", processes=processes)
+        walls.setdefault(processes, []).append(time.perf_counter() - t0)
+
+    go(1)
+    benchmark.pedantic(go, args=(2,), rounds=1, iterations=1)
+    one, two = min(walls[1]), min(walls[2])
+    record(
+        benchmark,
+        f"sweep: {sweep.count} x 0.1 s Monte Carlo in-process, 2 workers against 1",
+        int(sweep.count * 0.1 * 16000),
+        sim_seconds=sweep.count * 0.1,
+        ref=None,
+        one_process_wall_s=one,
+        two_process_wall_s=two,
+        two_core_speedup=one / two,
+    )
