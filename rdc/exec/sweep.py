@@ -297,7 +297,7 @@ def run_sweep(
         what runs the sweep (``"4 local processes"``, ``"Dask scheduler tcp://..."``).
     """
     check_run(sweep, workers, scheduler, yes, client)
-    validate_all(sweep)
+    validate_all(sweep, processes=processes)
     plan = plan_store(out, sweep, force=force)
     dest = os.path.abspath(os.fspath(out))
     parent = os.path.dirname(dest)
