@@ -30,8 +30,11 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
+from firmware_model.cmsis import ATAN2_COEFS_Q15, ATAN2_COEFS_Q31
+from firmware_model.cordic import ATAN_TABLE
 from firmware_model.reference import REF_STATE_DTYPE, new_reference_state
 from firmware_model.registers import STATE_DTYPE
+from firmware_model.trig import SIN_TABLE
 from rdc.sim import timeline as tl
 from rdc.sim.driver import CHUNK, recorded_rows
 from rdc.sim.model import kernel_inputs
@@ -60,6 +63,9 @@ N_PLANT_ROWS = 7
 BatchRecording = namedtuple(
     "BatchRecording", "trace regs regs_words ref_regs inputs inputs_adc metrics finite"
 )
+
+# The firmware's constant tables (module arrays shared by every compile).
+_SHARED_TABLES = (ATAN_TABLE, SIN_TABLE, ATAN2_COEFS_Q31, ATAN2_COEFS_Q15)
 
 #: What a batch gives back per model: the in-loop metrics accumulator, the firmware's
 #: final register state, and whether the kept rows of the plant's columns stayed finite.
@@ -92,7 +98,12 @@ def group_key(model):
         s["kinds"].shape[0],
         s["phis"].shape[0],
         round(model.scenario["run"]["isr_hz"] / model.scenario["resolver"]["excitation_hz"]),
-        tuple((t.dtype.str, t.shape, t.tobytes()) for t in tables),
+        # the same table object is the same table (the constant ones are module arrays);
+        # others (the demodulation reference) by their bytes
+        tuple(
+            id(t) if any(t is u for u in _SHARED_TABLES) else (t.dtype.str, t.shape, t.tobytes())
+            for t in tables
+        ),
     )
 
 
