@@ -19,7 +19,13 @@ import math
 import numpy as np
 from numba import njit
 
-from firmware_model.registers import FAULT_AMP_HIGH, FAULT_AMP_LOW, FAULT_TRACKING, STATE_FIELDS
+from firmware_model.registers import (
+    COMP_ON,
+    FAULT_AMP_HIGH,
+    FAULT_AMP_LOW,
+    FAULT_TRACKING,
+    STATE_FIELDS,
+)
 from firmware_model.runner import firmware_inputs
 from firmware_model.sampling import sample_offset
 
@@ -57,12 +63,32 @@ TURN = 4294967296.0
 HALF = 2147483648.0
 
 
-def reference_params(compiled):
-    """The float twin's parameter record from a ``Compiled`` (ideal, unquantised gains)."""
+LOOP_GAINS = ("kp", "ki", "kii", "kff", "kvp", "kvi", "kdec", "kdf", "kx")
+COMP_GAINS = ("comp_kc", "comp_kq")
+
+
+def _quantised(compiled, k):
+    """The firmware's gain ``k`` in integer units: its mantissa times 2^-shift."""
+    p = compiled.params
+    return math.ldexp(float(int(p[k + "_m"])), -int(p[k + "_s"]))
+
+
+def reference_params(compiled, gains="ideal"):
+    """The float twin's parameter record from a ``Compiled``.
+
+    ``gains="ideal"`` (the default): the unquantised gains (``compiled.ideal``).
+    ``gains="quantised"``: the fixed-point firmware's gains instead, ``m * 2^-s`` from its
+    mantissa/shift registers (``compiled.gains`` in integer units): the loop gains and,
+    with compensation on, ``comp_kc``/``comp_kq`` (the offsets stay unrounded: they are
+    no gains).  Everything else is the same in both.
+    """
+    if gains not in ("ideal", "quantised"):
+        raise ValueError(f"gains must be 'ideal' or 'quantised', not {gains!r}")
+    quant = gains == "quantised"
     cfg = compiled.config
     q = np.zeros(1, REF_PARAM_DTYPE)[0]
-    for k in ("kp", "ki", "kii", "kff", "kvp", "kvi", "kdec", "kdf", "kx"):
-        q[k] = compiled.ideal[k]
+    for k in LOOP_GAINS:
+        q[k] = _quantised(compiled, k) if quant else compiled.ideal[k]
     q["i_lim"] = cfg.current_limit_a / cfg.current_scale_a * 32768.0
     q["amp2_low"] = cfg.amp_low_fraction**2 * HALF
     q["amp2_high"] = cfg.amp_high_fraction**2 * HALF
@@ -71,8 +97,11 @@ def reference_params(compiled):
     q["t0"] = cfg.sample_time_us * 1e-6
     q["T"] = 1.0 / cfg.isr_hz
     q["phi"] = math.radians(cfg.carrier_phase_deg)
-    for k in ("comp_off_sin", "comp_off_cos", "comp_kc", "comp_kq"):
+    for k in ("comp_off_sin", "comp_off_cos", *COMP_GAINS):
         q[k] = compiled.ideal[k]
+    if quant and int(compiled.params["comp_mode"]) == COMP_ON:
+        for k in COMP_GAINS:
+            q[k] = _quantised(compiled, k)
     return q
 
 

@@ -305,9 +305,20 @@ def test_budget_writes_its_table_and_figure(tmp_path):
     assert main(["ranges", "--out", str(out), "--budget", "--set", "run.duration_s=0.02"]) == 0
     d = json.loads((out / "ranges.json").read_text())
     rows = {r["source"]: r for r in d["budget"]}
-    assert set(rows) == {"as configured", "ADC resolution", "CORDIC", "whole arithmetic"}
+    assert set(rows) == {
+        "as configured",
+        "ADC resolution",
+        "CORDIC",
+        "whole arithmetic",
+        "gain quantisation",
+    }
     base = rows["as configured"]["angle_error_arcmin_rms"]
     for r in d["budget"][1:]:
+        if r["source"] == "gain quantisation":  # quantised - ideal gains, both float twins
+            twin = rows["whole arithmetic"]["angle_error_arcmin_rms"]
+            want = (r["angle_error_arcmin_rms"] - twin) / base
+            assert r["angle_share"] == pytest.approx(want, rel=1e-12)
+            continue
         # the share is what the ideal setting removes of the as-configured figure
         want = (base - r["angle_error_arcmin_rms"]) / base
         assert r["angle_share"] == pytest.approx(want, rel=1e-12)

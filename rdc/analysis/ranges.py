@@ -325,38 +325,57 @@ def against_float(result, scales):
 
 
 # One-at-a-time ideal settings of each quantisation source (--budget): (source, setting,
-# overrides, reference) -- reference: the whole arithmetic as the float twin.
+# overrides, reference) -- reference: False the fixed-point firmware, True the whole
+# arithmetic as the float twin, "gains" the float twin with the firmware's quantised gains
+# against the float twin with the ideal gains.
 BUDGET_SOURCES = (
     ("ADC resolution", "adc.bits = 16", ["adc.bits=16"], False),
     ("CORDIC", "firmware.cordic_iterations = 30", ["firmware.cordic_iterations=30"], False),
     ("whole arithmetic", "float twin", [], True),
+    ("gain quantisation", "float twin, ideal gains", [], "gains"),
 )
 
 
 def budget(sc_of, simulate_metrics):
     """Where the angle error and the velocity noise come from: the scenario as given, then
     each source at its ideal setting alone.  ``sc_of(overrides)``: the resolved scenario
-    with ``overrides``; ``simulate_metrics(sc, reference)``: its summary metrics.  Each
-    row: ``angle_error_arcmin_rms`` (tracking error, second half of the run),
+    with ``overrides``; ``simulate_metrics(sc, reference, gains)``: its summary metrics.
+    Each row: ``angle_error_arcmin_rms`` (tracking error, second half of the run),
     ``velocity_noise_rpm_rms`` (v_est - omega) and each one's share: the fraction of the
     as-given figure that the ideal setting removes (None where the scenario does not
-    allow it: CORDIC iterations without the CORDIC).
+    allow it: CORDIC iterations without the CORDIC), ``(as given - ideal) / as given``.
+
+    The gain quantisation row: the float twin (``firmware_model.reference``) run twice
+    closed loop on the same scenario, once with the fixed-point firmware's quantised
+    mantissa/shift gains (``reference_params(..., gains="quantised")``: every loop gain,
+    the compensation's ``comp_kc``/``comp_kq`` when on) and once with the ideal
+    (unquantised) gains; its figures are the quantised-gains run's and its share is
+    ``(figure with quantised gains - figure with ideal gains) / as-given figure`` (the
+    as-given figure: the fixed-point firmware's), what the gains' rounding alone costs,
+    without the rest of the fixed-point arithmetic.
 
     Parameters
     ----------
     sc_of : callable
         ``sc_of(overrides)`` -> the resolved scenario with ``overrides``.
     simulate_metrics : callable
-        ``simulate_metrics(sc, reference)`` -> its summary metrics (``reference``: the float
-        twin).
+        ``simulate_metrics(sc, reference, gains="ideal")`` -> its summary metrics
+        (``reference``: the float twin; ``gains``: its gains, ``"ideal"`` or
+        ``"quantised"``).
     """
     arcmin = 180.0 / math.pi * 60.0
     base_sc = sc_of([])
+    runs = {}
 
-    def figures(m):
-        return m["err_rms"] * arcmin, m["v_ripple_rms"] * RPM
+    def figures(ov, ref, gains="ideal"):
+        key = (tuple(ov), ref, gains)
+        if key not in runs:
+            sc = base_sc if not ov else sc_of(ov)
+            m = simulate_metrics(sc, ref) if gains == "ideal" else simulate_metrics(sc, ref, gains)
+            runs[key] = m["err_rms"] * arcmin, m["v_ripple_rms"] * RPM
+        return runs[key]
 
-    a0, v0 = figures(simulate_metrics(base_sc, False))
+    a0, v0 = figures([], False)
     rows = [{"source": "as configured", "setting": "-", "angle_error_arcmin_rms": a0}]
     rows[0].update(velocity_noise_rpm_rms=v0, angle_share=None, velocity_share=None)
     for source, setting, ov, ref in BUDGET_SOURCES:
@@ -366,9 +385,15 @@ def budget(sc_of, simulate_metrics):
             row.update(angle_share=None, velocity_share=None, setting="n/a (no CORDIC)")
             rows.append(row)
             continue
-        a, v = figures(simulate_metrics(sc_of(ov), ref))
+        if ref == "gains":
+            a, v = figures(ov, True, "quantised")
+            a_i, v_i = figures(ov, True)
+            da, dv = a - a_i, v - v_i
+        else:
+            a, v = figures(ov, ref)
+            da, dv = a0 - a, v0 - v
         row.update(angle_error_arcmin_rms=a, velocity_noise_rpm_rms=v)
-        row["angle_share"] = (a0 - a) / a0 if a0 > 0 else None
-        row["velocity_share"] = (v0 - v) / v0 if v0 > 0 else None
+        row["angle_share"] = da / a0 if a0 > 0 else None
+        row["velocity_share"] = dv / v0 if v0 > 0 else None
         rows.append(row)
     return rows

@@ -153,7 +153,9 @@ def run(args):
 
             budget = ra.budget(
                 lambda ov: scn.load(path, [*settings, *ov]),
-                lambda s, ref: simulate_scenario(s, ref, path)[2]["metrics"],
+                lambda s, ref, gains="ideal": simulate_scenario(s, ref, path, gains=gains)[2][
+                    "metrics"
+                ],
             )
     check_out_dir(args.out, args.force)
     data = ra.with_clamps(data, compiled.params)

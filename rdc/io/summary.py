@@ -107,7 +107,9 @@ def summarize(result):
     return out
 
 
-def simulate_scenario(sc, reference=False, label=None, firmware=None, stream_dir=None):
+def simulate_scenario(
+    sc, reference=False, label=None, firmware=None, stream_dir=None, gains="ideal"
+):
     """Build and simulate a resolved scenario (registers recorded when ``run.record``);
     ``(model, result, summary)``.  A trace that is not finite is a ScenarioError.
 
@@ -128,8 +130,10 @@ def simulate_scenario(sc, reference=False, label=None, firmware=None, stream_dir
         A C ISR instead of the model.
     stream_dir : str or None
         Stream the recording into this directory (None: in memory).
+    gains : str
+        The float twin's gains, ``"ideal"`` or ``"quantised"`` (``rdc.sim.model.Model``).
     """
-    model = build(sc, reference=reference)
+    model = build(sc, reference=reference, gains=gains)
     record = sc["run"]["record"]
     if stream_dir is not None and record and firmware is None:
         sink = trace_sink(model, stream_dir)

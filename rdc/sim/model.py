@@ -62,6 +62,9 @@ class Model:
     reference : bool
         Run the float twin (``firmware_model.reference``) instead of the fixed-point
         firmware.
+    gains : str
+        The float twin's gains: ``"ideal"`` (unquantised, the default) or
+        ``"quantised"`` (the fixed-point firmware's; ``reference.reference_params``).
     """
 
     scenario: dict
@@ -71,6 +74,7 @@ class Model:
     schedule: dict
     n_isr: int
     reference: bool = False
+    gains: str = "ideal"
 
 
 def _schedule(sc, plant):
@@ -134,7 +138,7 @@ def _schedule(sc, plant):
     }
 
 
-def build(sc, reference=False):
+def build(sc, reference=False, gains="ideal"):
     """A Model from a scenario resolved by ``rdc.scenario.load``/``loads`` (which checks
     every key and every rule between keys, the firmware's representable ranges included:
     a scenario that loads builds).
@@ -145,6 +149,8 @@ def build(sc, reference=False):
         The resolved scenario.
     reference : bool
         Build the float twin instead of the fixed-point firmware.
+    gains : str
+        The float twin's gains, ``"ideal"`` or ``"quantised"`` (``Model.gains``).
 
     Returns
     -------
@@ -176,7 +182,8 @@ def build(sc, reference=False):
     except ValueError as e:
         raise ScenarioError("plant/resolver", "", str(e)) from None
     compiled = compile_firmware(sc)
-    return Model(sc, compiled, plant, resolver, _schedule(sc, plant), isr_count(sc), reference)
+    n = isr_count(sc)
+    return Model(sc, compiled, plant, resolver, _schedule(sc, plant), n, reference, gains)
 
 
 WIRING = {
@@ -302,7 +309,7 @@ def kernel_inputs(model, n_rec, decimate, record_regs, record_inputs, n_inputs=N
         c.params,
         c.tables,
         new_reference_state(),
-        reference_params(c),
+        reference_params(c, model.gains),
         np.zeros((2, int(c.params["n_samples"])), np.int32),
     )
     plant = tl.Plant(initial_state(model.plant), model.plant, model.resolver)
