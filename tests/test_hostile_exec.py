@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
+from procs import alive, marked
 
 from rdc.cli import main
 from rdc.errors import Interrupted
@@ -335,14 +336,6 @@ POOL_CHILD = textwrap.dedent(
 )
 
 
-def _alive(pid):
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().split(") ", 1)[1][0] != "Z"
-    except FileNotFoundError:
-        return False
-
-
 def test_pool_workers_die_when_their_parent_is_killed(tmp_path):
     env = dict(os.environ, PYTHONPATH=os.getcwd())
     p = subprocess.Popen([sys.executable, "-c", POOL_CHILD, str(tmp_path)], env=env)
@@ -353,13 +346,13 @@ def test_pool_workers_die_when_their_parent_is_killed(tmp_path):
             assert p.poll() is None and time.monotonic() < deadline
             time.sleep(0.02)
         pids = [int(n) for n in os.listdir(tmp_path) if n.isdigit()]
-        assert all(_alive(w) for w in pids)
+        assert all(alive(w) for w in pids)
         p.kill()
         p.wait(30)
         deadline = time.monotonic() + 30
-        while any(_alive(w) for w in pids) and time.monotonic() < deadline:
+        while any(alive(w) for w in pids) and time.monotonic() < deadline:
             time.sleep(0.05)
-        assert not any(_alive(w) for w in pids)
+        assert not any(alive(w) for w in pids)
     finally:  # nothing of this test left running, whatever failed
         for pid in [p.pid, *pids]:
             try:
@@ -412,22 +405,6 @@ def test_local_cluster_workers_are_killed_by_the_kernel_with_their_parent(tmp_pa
     assert list(pids.values()) == [os.getpid()]
 
 
-def _marked(mark):
-    """The pids of the live processes whose environment holds ``RDC_TEST_MARK=mark``."""
-    pids = []
-    for name in os.listdir("/proc"):
-        if not name.isdigit():
-            continue
-        try:
-            with open(f"/proc/{name}/environ", "rb") as f:
-                env = f.read().split(b"\0")
-        except OSError:  # gone, or not ours
-            continue
-        if f"RDC_TEST_MARK={mark}".encode() in env and _alive(int(name)):
-            pids.append(int(name))
-    return pids
-
-
 def test_sigkill_of_a_sweep_on_a_local_cluster_leaves_no_process(tmp_path):
     pytest.importorskip("distributed")
     if not sys.platform.startswith("linux"):
@@ -444,18 +421,18 @@ def test_sigkill_of_a_sweep_on_a_local_cluster_leaves_no_process(tmp_path):
         line = p.stderr.readline().decode()  # once the cluster is up and the sweep starts
         assert line.startswith("rdc-emu sweep: 1000 scenarios"), line
         deadline = time.monotonic() + 60
-        while len(_marked(mark)) < 3:  # the sweep and its two workers (at least)
+        while len(marked(mark)) < 3:  # the sweep and its two workers (at least)
             assert p.poll() is None and time.monotonic() < deadline
             time.sleep(0.05)
         assert p.poll() is None  # mid-run
         os.kill(p.pid, signal.SIGKILL)
         p.wait(30)
         deadline = time.monotonic() + 30
-        while _marked(mark) and time.monotonic() < deadline:
+        while marked(mark) and time.monotonic() < deadline:
             time.sleep(0.05)
-        assert _marked(mark) == []
+        assert marked(mark) == []
     finally:  # nothing of this test left running, whatever failed
-        for pid in [p.pid, *_marked(mark)]:
+        for pid in [p.pid, *marked(mark)]:
             try:
                 os.kill(pid, signal.SIGKILL)
             except ProcessLookupError:

@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
+from procs import marked
 
 from rdc.cli import main
 from rdc.exec.sweep import run_sweep
@@ -32,30 +33,6 @@ def _tree(path):
 
 def _temporaries(parent):
     return sorted(n for n in os.listdir(parent) if n.startswith((".rdc-tmp-", ".rdc-old-")))
-
-
-def _alive(pid):
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().split(") ", 1)[1][0] != "Z"
-    except FileNotFoundError:
-        return False
-
-
-def _marked(mark):
-    """The live processes whose environment holds ``RDC_TEST_MARK=mark``."""
-    pids = []
-    for name in os.listdir("/proc"):
-        if not name.isdigit():
-            continue
-        try:
-            with open(f"/proc/{name}/environ", "rb") as f:
-                env = f.read().split(b"\0")
-        except OSError:  # gone, or not ours
-            continue
-        if f"RDC_TEST_MARK={mark}".encode() in env and _alive(int(name)):
-            pids.append(int(name))
-    return pids
 
 
 def _catches_sigterm(pid):
@@ -81,7 +58,7 @@ def _terminate_mid_run(argv, mark, to_group, startup=None, env=None):
         first = p.stderr.readline() if startup else ""
         assert first.startswith(startup or ""), first
         deadline = time.monotonic() + 120
-        while not (_catches_sigterm(p.pid) and len(_marked(mark)) >= 3):  # two workers
+        while not (_catches_sigterm(p.pid) and len(marked(mark)) >= 3):  # two workers
             assert p.poll() is None and time.monotonic() < deadline, p.stderr.read()
             time.sleep(0.01)
         if to_group:
@@ -91,12 +68,12 @@ def _terminate_mid_run(argv, mark, to_group, startup=None, env=None):
         err = first + p.stderr.read()
         rc = p.wait(120)
         deadline = time.monotonic() + 30
-        while _marked(mark) and time.monotonic() < deadline:
+        while marked(mark) and time.monotonic() < deadline:
             time.sleep(0.05)
-        assert _marked(mark) == []
+        assert marked(mark) == []
         return rc, err
     finally:  # nothing of this test left running, whatever failed
-        for pid in [p.pid, *_marked(mark)]:
+        for pid in [p.pid, *marked(mark)]:
             try:
                 os.kill(pid, signal.SIGKILL)
             except ProcessLookupError:
