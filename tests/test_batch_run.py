@@ -14,6 +14,7 @@ from rdc.exec.sweep_run import metric_columns, run_scenario, sweep_rows
 from rdc.sim import batch, driver
 from rdc.sim.driver import build, simulate
 from rdc.sim.metrics import finish
+from rdc.sim.timeline import PLANT_COLUMNS
 
 # Every mode of the loop, short runs: each a list of overrides on the default scenario.
 MODES = {
@@ -60,14 +61,8 @@ def _same(res, alone):
     assert finish(res.metrics) == alone.metrics
     for f in res.fw_state.dtype.names:
         assert res.fw_state[f] == alone.fw_state[f], f
-    ok = all(np.all(np.isfinite(alone.trace[c])) for c in batch_plant_columns())
+    ok = all(np.all(np.isfinite(alone.trace[c])) for c in PLANT_COLUMNS)
     assert res.finite == ok
-
-
-def batch_plant_columns():
-    from rdc.exec.sweep_run import PLANT_COLUMNS
-
-    return PLANT_COLUMNS
 
 
 def test_every_mode_in_one_batch_is_each_alone():

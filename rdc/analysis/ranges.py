@@ -359,7 +359,7 @@ def budget(sc_of, simulate_metrics):
     sc_of : callable
         ``sc_of(overrides)`` -> the resolved scenario with ``overrides``.
     simulate_metrics : callable
-        ``simulate_metrics(sc, reference, gains="ideal")`` -> its summary metrics
+        ``simulate_metrics(sc, reference, gains)`` -> its summary metrics
         (``reference``: the float twin; ``gains``: its gains, ``"ideal"`` or
         ``"quantised"``).
     """
@@ -371,7 +371,7 @@ def budget(sc_of, simulate_metrics):
         key = (tuple(ov), ref, gains)
         if key not in runs:
             sc = base_sc if not ov else sc_of(ov)
-            m = simulate_metrics(sc, ref) if gains == "ideal" else simulate_metrics(sc, ref, gains)
+            m = simulate_metrics(sc, ref, gains)
             runs[key] = m["err_rms"] * arcmin, m["v_ripple_rms"] * RPM
         return runs[key]
 

@@ -18,12 +18,7 @@ from rdc.sil.loop import simulate
 from rdc.sim.batch import batchable, run_batch
 from rdc.sim.driver import build
 from rdc.sim.metrics import finish
-from rdc.sim.timeline import TRACE_COLUMNS
-
-# The plant's trace columns: a row whose simulation left them non-finite diverged.
-PLANT_COLUMNS = ("t", "theta", "omega", "alpha", "td", "iq", "iq_cmd")
-# the batch kernel checks the trace's first rows (rdc.sim.batch.N_PLANT_ROWS)
-assert TRACE_COLUMNS[: len(PLANT_COLUMNS)] == PLANT_COLUMNS
+from rdc.sim.timeline import PLANT_COLUMNS
 
 
 def metric_columns(metrics):

@@ -82,11 +82,15 @@ class Source:
         replace : tuple, optional
             ``(key, x)``: evaluate with scenario key ``key`` set to ``x``.
         """
-        keys = self.keys(sc)
-        vals = [replace[1] if replace and k == replace[0] else _get(sc, k) for k in keys]
-        if self.fn is None or keys == [self.unless]:
-            return vals[0]
-        return self.fn(*vals)
+        if self.unless is not None:
+            u = _get(sc, self.unless)
+            if u is not None:
+                return replace[1] if replace and replace[0] == self.unless else u
+        get = _get if not replace else (lambda d, k: replace[1] if k == replace[0] else _get(d, k))
+        ks = self._formula_keys
+        if self.fn is None:
+            return get(sc, ks[0])
+        return self.fn(*[get(sc, k) for k in ks])
 
 
 def _get(sc, key):
@@ -141,19 +145,7 @@ BY_FIELD = {s.field: s for s in MAP}
 
 def _config_values(sc):
     """Every FirmwareConfig field's value in ``sc``, in MAP order (``Source.value`` of each)."""
-    out = []
-    for s in MAP:
-        ks = s._formula_keys
-        if s.unless is not None:
-            u = _get(sc, s.unless)
-            if u is not None:
-                out.append(u)
-                continue
-        if s.fn is None:
-            out.append(_get(sc, ks[0]))
-        else:
-            out.append(s.fn(*[_get(sc, k) for k in ks]))
-    return tuple(out)
+    return tuple(s.value(sc) for s in MAP)
 
 
 def firmware_config(sc):

@@ -54,9 +54,8 @@ __all__ = [
 #: the batch is split into calls of fewer scenarios when it would hold more.
 BATCH_NOISE_BYTES = 32 * 2**20
 
-# The plant's trace rows (rdc.sim.timeline.TRACE_COLUMNS' first seven: t .. iq_cmd): a
-# sweep row whose kept rows of them are not all finite diverged.
-N_PLANT_ROWS = 7
+# The plant's trace rows (rdc.sim.timeline.PLANT_COLUMNS, the first rows of the trace).
+N_PLANT_ROWS = len(tl.PLANT_COLUMNS)
 
 #: The batch's outputs: ``Recording``'s fields with ``metrics`` (B,) and the finite flags
 #: ``finite`` (B,) uint8 (0: a kept row of the plant's columns was not finite).

@@ -111,6 +111,9 @@ TRACE_COLUMNS = (
     C_TD_EST,
     C_ERR,
 ) = range(len(TRACE_COLUMNS))
+# The columns the plant (and the command it is given) fill: a run whose kept rows of them
+# are not all finite diverged (a sweep keeps such a row, marked non_finite).
+PLANT_COLUMNS = TRACE_COLUMNS[: C_IQ_CMD + 1]
 
 # The loop's own carried state, from one chunk to the next.
 LOOP_DTYPE = np.dtype(
